@@ -1,0 +1,10 @@
+"""modbot: plug-and-produce modular robot arms driven by mechatronic agents.
+
+The public API is re-exported here; everything else is an implementation detail whose
+names may change. `tests/test_public_api.py` pins this list.
+"""
+
+from modbot.errors import ModbotError
+
+__all__ = ["ModbotError"]
+__version__ = "0.1.0"
