@@ -1,0 +1,125 @@
+"""What the module catalogue says about a module's pneumatic servo-positioner.
+
+This schema is the contract between the catalogue (which ships the numbers, validated when a
+type file is read) and the physical world model (which integrates them). It lives in the model
+layer because it is catalogue data; it holds no behaviour. All attributes are SI units: metres,
+square metres, cubic metres, pascals, seconds, newtons (newton-metres for rotary actuators).
+Pressures are gauge pressures (relative to atmosphere) unless a name says `absolute`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+_STRICT = ConfigDict(extra="forbid", frozen=True)
+
+
+class ValveSpec(BaseModel):
+    """A proportional 5/3 servo valve (Festo MPYE style): voltage in, spool position, flow out.
+
+    The sonic conductance C and critical pressure ratio b are the ISO 6358 pair; C = 2.75
+    l/(s·bar) at b = 0.3 is consistent with a 700 l/min nominal flow at 6 bar.
+    """
+
+    model_config = _STRICT
+
+    model: str = Field(min_length=1)
+    sonic_conductance_m3_per_s_pa: float = Field(gt=0, description="ISO 6358 C per edge")
+    critical_pressure_ratio: float = Field(gt=0, lt=1, description="ISO 6358 b")
+    spool_time_constant_s: float = Field(gt=0, description="first-order spool lag")
+    command_min_v: float = 0.0
+    command_max_v: float = 10.0
+    command_centre_v: float = 5.0
+    overlap_fraction: float = Field(
+        ge=0, lt=0.5, description="spool travel around centre with both edges closed"
+    )
+    leakage_fraction: float = Field(
+        ge=0, lt=0.1, description="conductance left open at centre, fraction of C"
+    )
+
+    @model_validator(mode="after")
+    def _centre_inside_range(self) -> ValveSpec:
+        if not self.command_min_v < self.command_centre_v < self.command_max_v:
+            raise ValueError(
+                f"command_centre_v={self.command_centre_v} must lie strictly between "
+                f"command_min_v={self.command_min_v} and command_max_v={self.command_max_v}"
+            )
+        return self
+
+
+class FrictionSpec(BaseModel):
+    """Stribeck + Coulomb + viscous friction of the piston (N, or N·m for rotary)."""
+
+    model_config = _STRICT
+
+    static: float = Field(ge=0, description="breakaway friction")
+    coulomb: float = Field(ge=0, description="sliding friction at speed")
+    viscous: float = Field(ge=0, description="per m/s (or per rad/s)")
+    stribeck_velocity: float = Field(gt=0, description="m/s (or rad/s)")
+
+    @model_validator(mode="after")
+    def _static_not_below_coulomb(self) -> FrictionSpec:
+        if self.static < self.coulomb:
+            raise ValueError(
+                f"static={self.static} must not be below coulomb={self.coulomb} friction"
+            )
+        return self
+
+
+class SensorSpec(BaseModel):
+    """The module's sensors as the hardware has them (quantisation, ranges)."""
+
+    model_config = _STRICT
+
+    position_resolution: float = Field(gt=0, description="m (or rad) per count")
+    pressure_range_pa: tuple[float, float] = (0.0, 1.0e6)
+    pressure_bits: int = Field(default=12, ge=8, le=24)
+    acceleration_range: float = Field(default=50.0, gt=0, description="m/s² full scale")
+    acceleration_bits: int = Field(default=12, ge=8, le=24)
+
+
+class ActuatorSpec(BaseModel):
+    """A double-acting pneumatic actuator with its valve, friction and sensors.
+
+    `effective_area` is the piston area A (m²) of a linear cylinder, so that the pneumatic
+    force is A·(pa − pb); for a rotary actuator it is the displacement per radian (m³/rad), so
+    that the torque is D·(pa − pb). `stroke_volume` follows from it and the module's range.
+    """
+
+    model_config = _STRICT
+
+    kind: Literal["pneumatic_linear", "pneumatic_rotary"]
+    effective_area: float = Field(gt=0)
+    supply_pressure_pa: float = Field(gt=0, description="nominal supply, gauge")
+    supply_pressure_range_pa: tuple[float, float]
+    dead_volume_a_m3: float = Field(gt=0)
+    dead_volume_b_m3: float = Field(gt=0)
+    cushioning_length: float = Field(ge=0, description="m (or rad) at each end of travel")
+    polytropic_in: float = Field(default=1.4, ge=1.0, le=1.4)
+    polytropic_out: float = Field(default=1.0, ge=1.0, le=1.4)
+    valve: ValveSpec
+    friction: FrictionSpec
+    sensors: SensorSpec
+
+    @model_validator(mode="after")
+    def _supply_inside_range(self) -> ActuatorSpec:
+        low, high = self.supply_pressure_range_pa
+        if not low <= self.supply_pressure_pa <= high:
+            raise ValueError(
+                f"supply_pressure_pa={self.supply_pressure_pa} outside "
+                f"supply_pressure_range_pa=[{low}, {high}]"
+            )
+        return self
+
+    @property
+    def nominal_force(self) -> float:
+        """A·p_supply: the force (or torque) with one chamber at supply, the other vented."""
+        return self.effective_area * self.supply_pressure_pa
+
+
+def bore_area(bore_diameter_m: float) -> float:
+    """Piston area of a cylinder of the given bore (32 mm → 8.04 cm² → 483 N at 6 bar)."""
+    return math.pi * bore_diameter_m**2 / 4.0
