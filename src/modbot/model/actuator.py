@@ -100,6 +100,18 @@ class ActuatorSpec(BaseModel):
     cushioning_length: float = Field(ge=0, description="m (or rad) at each end of travel")
     polytropic_in: float = Field(default=1.4, ge=1.0, le=1.4)
     polytropic_out: float = Field(default=1.0, ge=1.0, le=1.4)
+    polytropic_volume: float = Field(
+        default=1.2,
+        ge=1.0,
+        le=1.4,
+        description="index α of the piston-work term −α·p·V̇/V (Richer & Hurmuzlu 2000)",
+    )
+    cushioning_conductance_fraction: float = Field(
+        default=0.1,
+        gt=0,
+        le=1,
+        description="cushioning throttle conductance as a fraction of the valve's C",
+    )
     valve: ValveSpec
     friction: FrictionSpec
     sensors: SensorSpec
