@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-from conftest import OneJoint, dgpil32
 
 from modbot.model.actuator import ActuatorSpec, FrictionSpec
 from modbot.world import integrator as col
@@ -19,6 +18,8 @@ from modbot.world.pneumatics import (
     centred_equilibrium_pressure,
     iso6358_flow,
 )
+
+from .pneumatic_bench import OneJoint, dgpil32
 
 FRICTIONLESS = FrictionSpec(static=0.0, coulomb=0.0, viscous=0.0, stribeck_velocity=0.01)
 
