@@ -1,0 +1,101 @@
+"""What every per-joint controller shares: estimate the state, apply the law, saturate.
+
+A controller is one module's: it sees its own reference and sensors only, so the same object
+runs in the in-process simulation and in a module's own 1 kHz loop. Subclasses implement
+`_command` (the control law, returning valve volts); the base class owns the state estimator,
+the gains (validated, replaceable live) and the valve's saturation.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
+from modbot.motion.errors import GainsError
+from modbot.motion.estimator import StateEstimator
+from modbot.motion.gains import ControllerKind, Gains, parse_gains
+from modbot.motion.pneumatics import PneumaticJointModel
+from modbot.motion.signals import JointEstimate, JointMeasurement, JointReference
+
+
+class JointController(ABC):
+    """One joint's position controller: `step(reference, measurement, dt) -> valve volts`."""
+
+    kind: ClassVar[ControllerKind]
+
+    def __init__(
+        self,
+        model: PneumaticJointModel,
+        gains: Gains | Mapping[str, Any],
+        estimator: StateEstimator | None = None,
+    ) -> None:
+        self.model = model
+        valve = model.actuator.valve
+        self._centre = valve.command_centre_v
+        self._low = valve.command_min_v
+        self._high = valve.command_max_v
+        resolution = model.actuator.sensors.position_resolution
+        self.estimator = estimator or StateEstimator(position_noise=resolution / math.sqrt(12))
+        self._gains: Gains
+        self.set_gains(gains)
+        self.last_command = self._centre
+
+    @property
+    def gains(self) -> Gains:
+        return self._gains
+
+    def set_gains(self, gains: Gains | Mapping[str, Any]) -> None:
+        """Replace the gains (a `set_gains` skill calls this between two ticks)."""
+        if isinstance(gains, Gains):
+            if gains.kind != self.kind:
+                raise GainsError(
+                    f"{self.kind} controller cannot take {gains.kind} gains {gains.as_dict()}"
+                )
+            self._gains = gains
+        else:
+            self._gains = parse_gains(self.kind, gains)
+        self._apply_gains(self._gains)
+
+    def reset(self, position: float) -> None:
+        """Start (or restart) from rest at a measured position, with no memory of the past."""
+        self.estimator.reset(position)
+        self._reset_law(position)
+        self.last_command = self._centre
+
+    def step(self, reference: JointReference, measurement: JointMeasurement, dt: float) -> float:
+        """One control tick: sensors in, valve command (volts, inside its range) out."""
+        estimate = self.estimator.update(measurement.position, measurement.acceleration, dt)
+        command = self._command(reference, estimate, measurement, dt)
+        command = min(max(command, self._low), self._high)
+        self.last_command = command
+        return command
+
+    def _saturate_offset(self, offset: float) -> tuple[float, bool]:
+        """Volts from centre clipped to the valve's range, and whether it had to be."""
+        upper = self._high - self._centre
+        lower = self._low - self._centre
+        if offset > upper:
+            return upper, True
+        if offset < lower:
+            return lower, True
+        return offset, False
+
+    @abstractmethod
+    def _apply_gains(self, gains: Gains) -> None:
+        """Copy the gains into plain attributes the hot path reads."""
+
+    @abstractmethod
+    def _reset_law(self, position: float) -> None:
+        """Clear the law's own memory (integrators, filters)."""
+
+    @abstractmethod
+    def _command(
+        self,
+        reference: JointReference,
+        estimate: JointEstimate,
+        measurement: JointMeasurement,
+        dt: float,
+    ) -> float:
+        """The control law: valve volts (the base class saturates them)."""

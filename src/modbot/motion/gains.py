@@ -1,0 +1,151 @@
+"""Controller gains as plain, validated, serialisable values.
+
+A `set_gains` skill changes a running module's gains from a message, so gains travel as
+dicts: `as_dict()` gives one, `parse_gains(kind, mapping)` reads one back and rejects unknown
+names, missing names and values that are not finite or outside their range, naming the gain.
+Units are SI with the valve command in volts (offset from the valve's centre).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any, ClassVar, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from modbot.motion.errors import GainsError
+from modbot.motion.pneumatics import ThirdOrderModel
+
+ControllerKind = Literal["pid", "pva", "smc", "ct"]
+CONTROLLER_KINDS: tuple[ControllerKind, ...] = ("pid", "pva", "smc", "ct")
+
+_GAINS = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class Gains(BaseModel):
+    """Base of every gain set: a frozen pydantic model with no extra fields."""
+
+    model_config = _GAINS
+    kind: ClassVar[ControllerKind]
+
+    def as_dict(self) -> dict[str, float]:
+        return {name: float(value) for name, value in self.model_dump().items()}
+
+
+class PidGains(Gains):
+    """u = kp·e + ki·∫e + kd·ė_f, e = qd − q; ė_f filtered with time constant `derivative_filter_s`.
+
+    The integral's contribution is held within ±`integral_limit_v` and frozen while the valve
+    is saturated in the direction the integral pushes (anti-windup).
+    """
+
+    kind: ClassVar[ControllerKind] = "pid"
+    kp: float = Field(ge=0, description="V/m")
+    ki: float = Field(ge=0, description="V/(m·s)")
+    kd: float = Field(ge=0, description="V·s/m")
+    derivative_filter_s: float = Field(gt=0, description="s")
+    integral_limit_v: float = Field(ge=0, description="V")
+
+
+class PvaGains(Gains):
+    """u = kp·(qd − q) + kv·(q̇d − q̇) + ka·(q̈d − q̈) + model feed-forward.
+
+    kv and ka may be negative: pole placement can ask for less than the plant's own damping
+    or stiffness.
+    """
+
+    kind: ClassVar[ControllerKind] = "pva"
+    kp: float = Field(gt=0, description="V/m")
+    kv: float = Field(description="V·s/m")
+    ka: float = Field(description="V·s²/m")
+
+    @classmethod
+    def from_poles(
+        cls, model: ThirdOrderModel, poles: tuple[complex, complex, complex]
+    ) -> PvaGains:
+        """Place the closed-loop poles of the third-order model (Annex A.2).
+
+        Closed loop: s³ + (a2 + b0·ka)·s² + (a1 + b0·kv)·s + b0·kp; match it to Π(s − p_i).
+        """
+        if any(p.real >= 0 for p in poles):
+            raise GainsError(f"pva poles must have negative real parts, got {poles}")
+        p1, p2, p3 = poles
+        d2 = -(p1 + p2 + p3)
+        d1 = p1 * p2 + p1 * p3 + p2 * p3
+        d0 = -(p1 * p2 * p3)
+        if max(abs(d2.imag), abs(d1.imag), abs(d0.imag)) > 1e-9 * max(1.0, abs(d0)):
+            raise GainsError(f"pva poles must be real or come in conjugate pairs, got {poles}")
+        return cls(
+            kp=d0.real / model.b0,
+            kv=(d1.real - model.a1) / model.b0,
+            ka=(d2.real - model.a2) / model.b0,
+        )
+
+
+class SlidingModeGains(Gains):
+    """S = c3·ë + c2·ė + c1·e (e = q − qd); reach S = 0 at rate η, sat(S/φ) inside the layer φ."""
+
+    kind: ClassVar[ControllerKind] = "smc"
+    c1: float = Field(gt=0, description="1/s²")
+    c2: float = Field(gt=0, description="1/s")
+    c3: float = Field(gt=0, description="dimensionless")
+    eta: float = Field(gt=0, description="m/s³")
+    phi: float = Field(gt=0, description="m/s²")
+
+
+class ComputedTorqueGains(Gains):
+    """Slotine–Li with friction compensation and an inner force loop (seed eq. 4.12, Table 5.2).
+
+    kd (N·s/m) weighs the sliding variable s = q̃̇ + λ·q̃, lam (1/s) sets how fast q̃ decays
+    on s = 0, ka (1/s) is the force loop's bandwidth: d(f − fd)/dt = −ka·(f − fd).
+    `friction_compensation` scales the model friction added to the force (0 turns it off);
+    `friction_smoothing` (m/s) is the velocity over which its sign changes.
+    """
+
+    kind: ClassVar[ControllerKind] = "ct"
+    kd: float = Field(gt=0, description="N·s/m")
+    lam: float = Field(gt=0, description="1/s")
+    ka: float = Field(gt=0, description="1/s")
+    friction_compensation: float = Field(default=1.0, ge=0, le=2)
+    friction_smoothing: float = Field(default=0.002, gt=0, description="m/s")
+
+
+GAIN_TYPES: dict[ControllerKind, type[Gains]] = {
+    "pid": PidGains,
+    "pva": PvaGains,
+    "smc": SlidingModeGains,
+    "ct": ComputedTorqueGains,
+}
+
+
+def parse_gains(kind: str, data: Mapping[str, Any]) -> Gains:
+    """Read a gain set from a dict, naming every unknown, missing or invalid gain."""
+    if kind not in GAIN_TYPES:
+        raise GainsError(f"unknown controller {kind!r}: expected one of {list(GAIN_TYPES)}")
+    model = GAIN_TYPES[kind]
+    if not isinstance(data, Mapping):
+        raise GainsError(f"{kind} gains must be an object of name → number, got {data!r}")
+    known = set(model.model_fields)
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise GainsError(f"{kind} gains: unknown gain(s) {unknown}, expected {sorted(known)}")
+    for name, value in data.items():
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, int | float)
+            or not math.isfinite(value)
+        ):
+            raise GainsError(f"{kind} gain {name!r} must be a finite number, got {value!r}")
+    try:
+        return model.model_validate(dict(data))
+    except ValidationError as error:
+        problems = "; ".join(
+            f"{'.'.join(str(p) for p in e['loc']) or 'gains'}: {e['msg']}" for e in error.errors()
+        )
+        raise GainsError(f"{kind} gains: {problems}") from None
+
+
+def updated_gains(gains: Gains, changes: Mapping[str, Any]) -> Gains:
+    """The gain set with some gains changed: what a live `set_gains` applies."""
+    return parse_gains(gains.kind, {**gains.as_dict(), **dict(changes)})

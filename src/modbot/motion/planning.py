@@ -1,0 +1,374 @@
+"""Trajectories through key points (R-TRAJ-1..3): validate, solve IK, spline, check limits.
+
+The seed's procedure (Fig. 5.3): key points and the times between them → validate every point
+against the workspace → inverse kinematics of every point → one cubic spline per joint on the
+common knots, so that all joints start and end together. On top of it this module checks the
+splines against what the modules can do (speed, and force — acceleration is bounded through
+the force the dynamics need, which includes gravity) and either stretches time or refuses.
+The model feed-forward along the desired motion is computed here, once, by the planner that
+knows the whole robot, so that each module's loop can use it without seeing the others.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from modbot.motion.errors import (
+    LimitViolationError,
+    PointsOutsideWorkspaceError,
+    RejectedPoint,
+    TrajectoryError,
+)
+from modbot.motion.robot_protocol import RobotLike
+from modbot.motion.spline import JointTrajectory, PiecewiseLinear
+
+SplineKind = Literal["natural", "clamped"]
+PointSpace = Literal["cartesian", "joint"]
+SPLINE_KINDS: tuple[SplineKind, ...] = ("natural", "clamped")
+
+# Dynamics (force feed-forward and force limits) are evaluated on the knots plus this grid.
+DYNAMICS_STEP_S = 0.02
+# Feed-forward curves are simplified to breakpoints that stay this close to the samples.
+FEEDFORWARD_TOLERANCE_N = 1e-3
+INERTIA_TOLERANCE_KG = 1e-4
+
+
+@dataclass(frozen=True)
+class TrajectoryTable:
+    """The plan sampled at a fixed rate: rows are instants, columns joints (SI units)."""
+
+    time: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+
+
+@dataclass(frozen=True)
+class TrajectoryPlan:
+    """All joints' trajectories on common knots, with what they demand of the modules."""
+
+    joints: tuple[JointTrajectory, ...]
+    key_points: np.ndarray
+    joint_points: np.ndarray
+    knots: np.ndarray
+    spline: SplineKind
+    time_scale: float
+    peak_velocity: np.ndarray
+    peak_force: np.ndarray
+    _spline: CubicSpline = field(repr=False, compare=False)
+
+    @property
+    def duration(self) -> float:
+        return float(self.knots[-1] - self.knots[0])
+
+    def _clip(self, t: np.ndarray | float) -> np.ndarray:
+        return np.clip(np.asarray(t, dtype=float), self.knots[0], self.knots[-1])
+
+    def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, q̇, q̈) of every joint at time t; at rest outside the knots."""
+        inside = self.knots[0] < t < self.knots[-1]
+        tc = self._clip(t)
+        q = self._spline(tc)
+        if not inside:
+            zeros = np.zeros_like(q)
+            return q, zeros, zeros.copy()
+        return q, self._spline(tc, 1), self._spline(tc, 2)
+
+    def table(self, rate_hz: float) -> TrajectoryTable:
+        """Sample every joint at `rate_hz` from the first knot to the last, inclusive."""
+        if not (math.isfinite(rate_hz) and rate_hz > 0):
+            raise TrajectoryError(f"sample rate must be a positive number of Hz, got {rate_hz}")
+        count = math.floor(self.duration * rate_hz + 1e-9) + 1
+        t = self.knots[0] + np.arange(count) / rate_hz
+        return TrajectoryTable(t, self._spline(t), self._spline(t, 1), self._spline(t, 2))
+
+
+def knots_from(
+    times: Sequence[float] | None, durations: Sequence[float] | None, count: int
+) -> np.ndarray:
+    """Knot times from either absolute times (one per point) or segment durations h_i."""
+    if (times is None) == (durations is None):
+        raise TrajectoryError("give either the knot times or the segment durations, not both")
+    if times is not None:
+        knots = np.asarray(times, dtype=float)
+        if knots.shape != (count,):
+            raise TrajectoryError(f"{count} key points need {count} knot times, got {knots.size}")
+    else:
+        h = np.asarray(durations, dtype=float)
+        if h.shape != (count - 1,):
+            raise TrajectoryError(
+                f"{count} key points need {count - 1} segment durations, got {h.size}"
+            )
+        if not np.all(np.isfinite(h)) or np.any(h <= 0):
+            bad = int(np.flatnonzero(~(np.isfinite(h) & (h > 0)))[0])
+            raise TrajectoryError(f"segment duration {bad} must be > 0 s, got {h[bad]}")
+        knots = np.concatenate(([0.0], np.cumsum(h)))
+    if not np.all(np.isfinite(knots)):
+        raise TrajectoryError(f"knot times must be finite numbers, got {knots.tolist()}")
+    steps = np.diff(knots)
+    if np.any(steps <= 0):
+        k = int(np.flatnonzero(steps <= 0)[0])
+        raise TrajectoryError(
+            f"knot times must increase: t[{k + 1}] = {knots[k + 1]} is not after "
+            f"t[{k}] = {knots[k]}"
+        )
+    return knots
+
+
+def _as_points(
+    points: Sequence[Sequence[float]] | np.ndarray, width: int, space: str
+) -> np.ndarray:
+    array = np.asarray(points, dtype=float)
+    if array.ndim != 2 or array.shape[1] != width:
+        raise TrajectoryError(
+            f"{space} key points must be rows of {width} coordinates, got shape {array.shape}"
+        )
+    if array.shape[0] < 2:
+        raise TrajectoryError(f"a trajectory needs at least 2 key points, got {array.shape[0]}")
+    bad = np.flatnonzero(~np.all(np.isfinite(array), axis=1))
+    if bad.size:
+        raise TrajectoryError(f"key point {int(bad[0])} has a non-finite coordinate")
+    return array
+
+
+def validate_key_points(
+    robot: RobotLike, points: np.ndarray, space: PointSpace = "cartesian"
+) -> tuple[RejectedPoint, ...]:
+    """Every key point outside the workspace, with the joint that cannot reach it.
+
+    Cartesian points are checked with the robot's own workspace test; joint points against
+    the joint limits. All points are checked (not only up to the first failure) so the user
+    sees every point to fix at once.
+    """
+    rejected: list[RejectedPoint] = []
+    modules = robot.modules
+    limits = np.asarray(robot.joint_limits, dtype=float)
+    for index, point in enumerate(np.asarray(points, dtype=float)):
+        coordinates = tuple(float(c) for c in point)
+        if space == "cartesian":
+            containment = robot.contains(point)
+            for v in containment.violations:
+                rejected.append(
+                    RejectedPoint(
+                        index, coordinates, v.joint, v.module_id, v.value, v.limit, v.excess
+                    )
+                )
+            continue
+        for joint, value in enumerate(point):
+            low, high = limits[joint]
+            if low <= value <= high:
+                continue
+            limit = float(low if value < low else high)
+            rejected.append(
+                RejectedPoint(
+                    index,
+                    coordinates,
+                    joint,
+                    modules[joint].id,
+                    float(value),
+                    limit,
+                    abs(float(value) - limit),
+                )
+            )
+    return tuple(rejected)
+
+
+def _joint_points(robot: RobotLike, points: np.ndarray, space: PointSpace) -> np.ndarray:
+    if space == "joint":
+        return points.copy()
+    solutions = []
+    q0: np.ndarray | None = None
+    for index, point in enumerate(points):
+        result = robot.ik(point, q0=q0)
+        if not result.converged:
+            raise TrajectoryError(
+                f"inverse kinematics of key point {index} ({', '.join(f'{c:g}' for c in point)}) "
+                f"did not converge (residual {result.error:.3g})"
+            )
+        q0 = np.asarray(result.q, dtype=float)
+        solutions.append(q0)
+    return np.array(solutions)
+
+
+def _peak_speed(spline: CubicSpline) -> tuple[np.ndarray, np.ndarray]:
+    """Exact |q̇| maximum per joint and the time it occurs: q̇ is quadratic per segment."""
+    c = spline.c  # (4, segments, joints), highest power first
+    x = spline.x
+    h = np.diff(x)[:, None]
+    candidates_tau = [np.zeros_like(c[0]), np.broadcast_to(h, c[0].shape)]
+    a, b = 3.0 * c[0], 2.0 * c[1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vertex = np.where(a != 0.0, -b / (2.0 * a), 0.0)
+    candidates_tau.append(np.clip(vertex, 0.0, h))
+    best = np.zeros(c.shape[2])
+    when = np.zeros(c.shape[2])
+    for tau in candidates_tau:
+        speed = np.abs((a * tau + b) * tau + c[2])
+        segment = np.argmax(speed, axis=0)
+        columns = np.arange(c.shape[2])
+        peak = speed[segment, columns]
+        better = peak > best
+        best = np.where(better, peak, best)
+        when = np.where(better, x[segment] + tau[segment, columns], when)
+    return best, when
+
+
+@dataclass(frozen=True)
+class _Dynamics:
+    time: np.ndarray
+    position: np.ndarray
+    force: np.ndarray  # (samples, joints) H q̈ + C q̇ + g
+    inertia: np.ndarray  # (samples, joints) H_ii
+    hold_force: np.ndarray  # (2, joints) g at the first and last knot
+
+
+def _dynamics_along(robot: RobotLike, spline: CubicSpline, step_s: float) -> _Dynamics:
+    knots = spline.x
+    grid = np.union1d(np.arange(knots[0], knots[-1], step_s), knots)
+    q, qd, qdd = spline(grid), spline(grid, 1), spline(grid, 2)
+    force = np.empty_like(q)
+    inertia = np.empty_like(q)
+    for i in range(grid.size):
+        force[i] = robot.inverse_dynamics(q[i], qd[i], qdd[i])
+        inertia[i] = np.diagonal(robot.mass_matrix(q[i]))
+    return _Dynamics(grid, q, force, inertia, _gravity(robot, q[[0, -1]]))
+
+
+def _gravity(robot: RobotLike, q: np.ndarray) -> np.ndarray:
+    zeros = np.zeros(q.shape[1])
+    return np.array([robot.inverse_dynamics(qi, zeros, zeros) for qi in q])
+
+
+def _required_scale(
+    robot: RobotLike, peak_speed: np.ndarray, dynamics: _Dynamics
+) -> tuple[float, list[str]]:
+    """The smallest time stretch k ≥ 1 that fits speed and force, and what exceeds now.
+
+    Stretching time by k divides q̇ by k and the inertial forces (H q̈ + C q̇) by k², while
+    gravity stays; so k² ≥ |inertial| / (F_max − |g|) wherever the limit is exceeded.
+    """
+    problems: list[str] = []
+    modules = robot.modules
+    v_max = np.asarray(robot.velocity_limits, dtype=float)
+    f_max = np.asarray(robot.force_limits, dtype=float)
+    scale = 1.0
+    for j in range(robot.n):
+        if peak_speed[j] > v_max[j]:
+            problems.append(
+                f"joint {j} (module {modules[j].id!r}) reaches speed {peak_speed[j]:.4g}, "
+                f"above its limit {v_max[j]:.4g}"
+            )
+            scale = max(scale, peak_speed[j] / v_max[j])
+    over = np.abs(dynamics.force) > f_max
+    if not np.any(over):
+        return scale, problems
+    # Gravity along the path is only needed to size the stretch: computed when a force is over.
+    gravity = _gravity(robot, dynamics.position)
+    for j in (int(k) for k in np.flatnonzero(np.any(over, axis=0))):
+        force = np.abs(dynamics.force[:, j])
+        worst = int(np.argmax(force))
+        inertia = dynamics.inertia[worst, j]
+        problems.append(
+            f"joint {j} (module {modules[j].id!r}) needs force {force[worst]:.4g} at "
+            f"t = {dynamics.time[worst]:.4g} s (acceleration "
+            f"{abs(force[worst] - gravity[worst, j]) / inertia:.4g} per s²), "
+            f"above its limit {f_max[j]:.4g}"
+        )
+        headroom = f_max[j] - np.abs(gravity[:, j])
+        if np.any(headroom <= 0):
+            raise LimitViolationError(
+                f"joint {j} (module {modules[j].id!r}) cannot even hold the robot against "
+                f"gravity: it needs {np.max(np.abs(gravity[:, j])):.4g}, "
+                f"its limit is {f_max[j]:.4g}"
+            )
+        inertial = np.abs(dynamics.force[:, j] - gravity[:, j])
+        scale = max(scale, float(np.sqrt(np.max(inertial / headroom))))
+    return scale, problems
+
+
+def plan_trajectory(
+    robot: RobotLike,
+    points: Sequence[Sequence[float]] | np.ndarray,
+    *,
+    times: Sequence[float] | None = None,
+    durations: Sequence[float] | None = None,
+    space: PointSpace = "cartesian",
+    spline: SplineKind = "natural",
+    rescale: bool = False,
+) -> TrajectoryPlan:
+    """Plan a trajectory through key points, as the coalition leader does (R-TRAJ-1..3).
+
+    `points` are Cartesian effector positions (or joint vectors with `space="joint"`); give
+    either `times` (one per point) or `durations` (one per segment). `spline="natural"` is the
+    seed's choice (zero second derivative at the ends, which leaves a non-zero start and end
+    velocity); `"clamped"` starts and ends at rest. A point outside the workspace raises
+    `PointsOutsideWorkspaceError` listing every such point; a spline that asks a module for
+    more speed or force than it has raises `LimitViolationError`, unless `rescale=True`, in
+    which case time is stretched just enough (see `TrajectoryPlan.time_scale`).
+    """
+    if spline not in SPLINE_KINDS:
+        raise TrajectoryError(f"spline must be one of {SPLINE_KINDS}, got {spline!r}")
+    if space not in ("cartesian", "joint"):
+        raise TrajectoryError(f"space must be 'cartesian' or 'joint', got {space!r}")
+    width = 3 if space == "cartesian" else robot.n
+    key_points = _as_points(points, width, space)
+    knots = knots_from(times, durations, key_points.shape[0])
+    rejected = validate_key_points(robot, key_points, space)
+    if rejected:
+        raise PointsOutsideWorkspaceError(rejected)
+    joint_points = _joint_points(robot, key_points, space)
+
+    scale = 1.0
+    for _attempt in range(3):
+        scaled_knots = knots[0] + (knots - knots[0]) * scale
+        fitted = CubicSpline(scaled_knots, joint_points, axis=0, bc_type=spline)
+        peak_speed, _ = _peak_speed(fitted)
+        dynamics = _dynamics_along(robot, fitted, DYNAMICS_STEP_S)
+        needed, problems = _required_scale(robot, peak_speed, dynamics)
+        if not problems:
+            break
+        if not rescale:
+            raise LimitViolationError(
+                "; ".join(problems)
+                + f" — slow the trajectory down by a factor ≥ {needed:.4g} or plan with rescale"
+            )
+        # A small margin so that the check, re-run on the stretched spline, passes.
+        scale *= needed * (1.0 + 1e-6)
+    else:
+        raise LimitViolationError("; ".join(problems) + " even after stretching time")
+
+    joints = tuple(
+        JointTrajectory(
+            joint=j,
+            module_id=robot.modules[j].id,
+            knots=tuple(float(k) for k in scaled_knots),
+            coefficients=tuple(
+                (float(c[0]), float(c[1]), float(c[2]), float(c[3])) for c in fitted.c[:, :, j].T
+            ),
+            force_ff=PiecewiseLinear.fit(
+                dynamics.time, dynamics.force[:, j], FEEDFORWARD_TOLERANCE_N, scaled_knots
+            ),
+            inertia=PiecewiseLinear.fit(
+                dynamics.time, dynamics.inertia[:, j], INERTIA_TOLERANCE_KG, scaled_knots
+            ),
+            hold_force=(float(dynamics.hold_force[0, j]), float(dynamics.hold_force[1, j])),
+        )
+        for j in range(robot.n)
+    )
+    return TrajectoryPlan(
+        joints=joints,
+        key_points=key_points,
+        joint_points=joint_points,
+        knots=scaled_knots,
+        spline=spline,
+        time_scale=scale,
+        peak_velocity=peak_speed,
+        peak_force=np.max(np.abs(dynamics.force), axis=0),
+        _spline=fitted,
+    )

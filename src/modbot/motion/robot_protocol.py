@@ -1,0 +1,63 @@
+"""The part of the robot model that planning and control use, stated as a protocol.
+
+`modbot.model`'s robot satisfies it; so can a small stand-in in a test. Keeping the surface
+this narrow is what lets the motion layer be tested and reasoned about on its own.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any, Protocol
+
+import numpy as np
+
+
+class JointViolationLike(Protocol):
+    joint: int
+    module_id: str
+    value: float
+    limit: float
+    excess: float
+
+
+class ContainmentLike(Protocol):
+    inside: bool
+    violations: Sequence[JointViolationLike]
+
+
+class IKResultLike(Protocol):
+    q: np.ndarray
+    converged: bool
+    error: float
+
+
+class ModuleLike(Protocol):
+    id: str
+    type: Any
+
+
+class RobotLike(Protocol):
+    """A serial robot with joint limits, kinematics and rigid-body dynamics."""
+
+    @property
+    def n(self) -> int: ...
+
+    @property
+    def modules(self) -> Sequence[ModuleLike]: ...
+
+    @property
+    def joint_limits(self) -> np.ndarray: ...
+
+    @property
+    def velocity_limits(self) -> np.ndarray: ...
+
+    @property
+    def force_limits(self) -> np.ndarray: ...
+
+    def contains(self, point: np.ndarray) -> ContainmentLike: ...
+
+    def ik(self, target: np.ndarray, q0: np.ndarray | None = None) -> IKResultLike: ...
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray: ...
+
+    def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray: ...
