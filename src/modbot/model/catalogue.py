@@ -1,0 +1,291 @@
+"""The module catalogue: what each kind of part is, read from TOML and validated by pydantic.
+
+A catalogue file has up to four tables of named types, one entry per type:
+
+* ``[modules.NAME]`` — active (mechatronic) modules: one joint, an actuator, two ports;
+* ``[connectors.NAME]`` — auxiliary modules of kind ``base`` (type 1), ``link`` (type 2) or
+  ``tool`` (type 3), each with its two fixing orientations (the pin positions);
+* ``[bases.NAME]`` — fixed bases, with how they are mounted (which sets gravity);
+* ``[effectors.NAME]`` — end effectors with their dimensions and tool centre point.
+
+Every part declares its port frames in its own coordinates. A port frame's z axis points
+along the chain, from the base towards the effector, so two mating ports coincide. Units are
+SI throughout (m, kg, kg·m², rad), except the ``rpy_deg`` and ``orientations_deg`` angles of
+frames, which are degrees because people write them. The shipped catalogue lives in
+``modbot/data/catalogue.toml``; users add their own files beside it.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from modbot.model.actuator import ActuatorSpec
+from modbot.model.errors import CatalogueError
+from modbot.model.transforms import Matrix, homogeneous, pose, rot_z
+
+_STRICT = ConfigDict(extra="forbid", frozen=True)
+
+Vector3 = tuple[float, float, float]
+PositiveLength = Annotated[float, Field(gt=0)]
+
+
+class Frame(BaseModel):
+    """A frame's pose in the coordinates of the part that declares it."""
+
+    model_config = _STRICT
+
+    xyz: Vector3 = (0.0, 0.0, 0.0)
+    rpy_deg: Vector3 = (0.0, 0.0, 0.0)
+
+    def matrix(self) -> Matrix:
+        """The pose as 4x4; rotation entries within 1e-15 of -1, 0 or 1 are made exact, so
+        right angles written in degrees give exact permutation matrices."""
+        transform = pose(self.xyz, [math.radians(a) for a in self.rpy_deg])
+        rotation = transform[:3, :3]
+        exact = np.round(rotation)
+        close = np.abs(rotation - exact) < 1e-15
+        rotation[close] = exact[close]
+        return transform
+
+
+class Inertial(BaseModel):
+    """Mass, centre of mass and inertia (about the centre of mass) of a rigid part.
+
+    ``inertia`` is (ixx, iyy, izz, ixy, ixz, iyz) in the coordinates named by the owner.
+    """
+
+    model_config = _STRICT
+
+    mass: float = Field(gt=0)
+    com: Vector3 = (0.0, 0.0, 0.0)
+    inertia: tuple[float, float, float, float, float, float]
+
+    @model_validator(mode="after")
+    def _physical_inertia(self) -> Inertial:
+        tensor = self.inertia_matrix()
+        eigenvalues = np.linalg.eigvalsh(tensor)
+        if eigenvalues[0] <= 0:
+            raise ValueError(f"inertia {self.inertia} is not positive definite")
+        a, b, c = eigenvalues
+        if a + b < c * (1 - 1e-9):
+            raise ValueError(
+                f"inertia {self.inertia} breaks the triangle inequality of a rigid body "
+                f"(principal moments {a:.4g}, {b:.4g}, {c:.4g})"
+            )
+        return self
+
+    def inertia_matrix(self) -> Matrix:
+        ixx, iyy, izz, ixy, ixz, iyz = self.inertia
+        return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]], dtype=float)
+
+
+class ModuleType(BaseModel):
+    """An active module: one joint (P or R) between its input and its output port.
+
+    Module coordinates are its input port frame. ``joint_frame`` is the joint frame at q = 0
+    in those coordinates; the joint moves along (P) or about (R) that frame's z axis.
+    ``output_frame`` is the output port in the joint's *moving* frame. ``fixed_part`` is given
+    in module (input) coordinates, ``moving_part`` in the moving joint frame.
+    """
+
+    model_config = _STRICT
+
+    name: str = Field(min_length=1)
+    description: str = ""
+    joint: Literal["P", "R"]
+    range: tuple[float, float] = Field(description="joint limits, m or rad")
+    velocity_limit: float = Field(gt=0, description="module limit, m/s or rad/s")
+    flange_size: str = Field(min_length=1, description="connector interface of both ports")
+    length: PositiveLength
+    joint_frame: Frame = Frame()
+    output_frame: Frame = Frame()
+    fixed_part: Inertial
+    moving_part: Inertial
+    actuator: ActuatorSpec
+
+    @model_validator(mode="after")
+    def _consistent(self) -> ModuleType:
+        low, high = self.range
+        if not low < high:
+            raise ValueError(f"range [{low}, {high}] must have low < high")
+        expected = "pneumatic_linear" if self.joint == "P" else "pneumatic_rotary"
+        if self.actuator.kind != expected:
+            raise ValueError(
+                f"a joint '{self.joint}' module needs actuator.kind = '{expected}', "
+                f"got '{self.actuator.kind}'"
+            )
+        return self
+
+
+class ConnectorType(BaseModel):
+    """An auxiliary (passive) module joining two parts, in one of two fixing orientations.
+
+    Connector coordinates are its input port (the side towards the base). ``output_frame`` is
+    its output port at orientation 0; orientation k turns the connector by
+    ``orientations_deg[k]`` about its input port's z axis, where the pin sits.
+    """
+
+    model_config = _STRICT
+
+    name: str = Field(min_length=1)
+    description: str = ""
+    kind: Literal["base", "link", "tool"]
+    flange_size: str = Field(min_length=1, description="interface towards active modules")
+    output_frame: Frame = Frame()
+    orientations_deg: tuple[float, float]
+    dimensions: tuple[PositiveLength, PositiveLength, PositiveLength]
+    inertial: Inertial
+
+    def turn(self, orientation: int) -> Matrix:
+        """The connector's own frame as mounted: its input port turned by the orientation."""
+        return homogeneous(rot_z(math.radians(self.orientations_deg[orientation])))
+
+    def transform(self, orientation: int) -> Matrix:
+        """Output port in input port coordinates, as mounted in this orientation."""
+        return self.turn(orientation) @ self.output_frame.matrix()
+
+
+class BaseType(BaseModel):
+    """A fixed base. Its frame is the robot's base frame; ``mount`` is its port there."""
+
+    model_config = _STRICT
+
+    name: str = Field(min_length=1)
+    description: str = ""
+    mounting: Literal["floor", "wall", "ceiling"]
+    mount: Frame = Frame()
+    dimensions: tuple[PositiveLength, PositiveLength, PositiveLength]
+
+
+class EffectorType(BaseModel):
+    """An end effector: its mounting port is its origin, ``tcp`` the tool centre point."""
+
+    model_config = _STRICT
+
+    name: str = Field(min_length=1)
+    description: str = ""
+    kind: Literal["gripper", "suction", "magnetic", "tool"]
+    tcp: Frame = Frame()
+    dimensions: tuple[PositiveLength, PositiveLength, PositiveLength]
+    inertial: Inertial
+
+
+_SECTIONS: dict[str, type[BaseModel]] = {
+    "modules": ModuleType,
+    "connectors": ConnectorType,
+    "bases": BaseType,
+    "effectors": EffectorType,
+}
+
+STANDARD_GRAVITY = 9.80665
+
+_MOUNTING_GRAVITY: dict[str, Vector3] = {
+    # Base frame z points away from the mounting surface; on a wall, base x points up.
+    "floor": (0.0, 0.0, -STANDARD_GRAVITY),
+    "ceiling": (0.0, 0.0, STANDARD_GRAVITY),
+    "wall": (-STANDARD_GRAVITY, 0.0, 0.0),
+}
+
+
+def mounting_gravity(mounting: str) -> Vector3:
+    """Gravity in the base frame for a base mounted this way."""
+    return _MOUNTING_GRAVITY[mounting]
+
+
+@dataclass(frozen=True)
+class Catalogue:
+    """Every known part type by name, and which file each came from."""
+
+    modules: Mapping[str, ModuleType]
+    connectors: Mapping[str, ConnectorType]
+    bases: Mapping[str, BaseType]
+    effectors: Mapping[str, EffectorType]
+    sources: Mapping[str, str]
+
+    def kind_of(self, type_name: str) -> str | None:
+        """Which section ("modules", "connectors", ...) defines a type, or None."""
+        for section in _SECTIONS:
+            if type_name in getattr(self, section):
+                return section
+        return None
+
+    def names(self) -> list[str]:
+        return sorted(self.sources)
+
+
+def shipped_catalogue_path() -> Path:
+    return Path(str(resources.files("modbot") / "data" / "catalogue.toml"))
+
+
+def load_catalogue(*paths: str | Path, include_shipped: bool = True) -> Catalogue:
+    """The shipped catalogue plus the user's type files, in order.
+
+    A type name may be defined only once across all files: a user file cannot silently
+    redefine a shipped type (give yours a new name instead).
+    """
+    files = ([shipped_catalogue_path()] if include_shipped else []) + [Path(p) for p in paths]
+    sections: dict[str, dict[str, Any]] = {name: {} for name in _SECTIONS}
+    sources: dict[str, str] = {}
+    for file in files:
+        for section, name, entry in _read_types(file):
+            if name in sources:
+                raise CatalogueError(
+                    f"{file}: [{section}.{name}]: type '{name}' is already defined in "
+                    f"{sources[name]}; give the new type its own name"
+                )
+            sources[name] = str(file)
+            sections[section][name] = entry
+    return Catalogue(
+        modules=sections["modules"],
+        connectors=sections["connectors"],
+        bases=sections["bases"],
+        effectors=sections["effectors"],
+        sources=sources,
+    )
+
+
+def _read_types(file: Path) -> Iterable[tuple[str, str, BaseModel]]:
+    try:
+        document = tomllib.loads(file.read_text(encoding="utf-8"))
+    except OSError as error:
+        raise CatalogueError(f"{file}: cannot read type file: {error.strerror}") from None
+    except tomllib.TOMLDecodeError as error:
+        raise CatalogueError(f"{file}: not valid TOML: {error}") from None
+    unknown = sorted(set(document) - set(_SECTIONS))
+    if unknown:
+        raise CatalogueError(
+            f"{file}: unknown table '{unknown[0]}'; expected only "
+            + ", ".join(f"[{s}.NAME]" for s in _SECTIONS)
+        )
+    for section, schema in _SECTIONS.items():
+        entries = document.get(section, {})
+        if not isinstance(entries, dict):
+            raise CatalogueError(f"{file}: '{section}' must be a table of named types")
+        for name, entry in entries.items():
+            if not isinstance(entry, dict):
+                raise CatalogueError(f"{file}: [{section}.{name}] must be a table")
+            try:
+                yield section, name, schema.model_validate({"name": name, **entry})
+            except ValidationError as error:
+                raise CatalogueError(_describe(file, f"{section}.{name}", error)) from None
+
+
+def _describe(file: Path, where: str, error: ValidationError) -> str:
+    """One line per problem: file, dotted key, what was expected and what was found."""
+    problems = []
+    for item in error.errors():
+        key = ".".join([where, *(str(part) for part in item["loc"])])
+        shown = item["loc"] and item["type"] != "missing"
+        found = f" (got {item['input']!r})" if shown else ""
+        message = item["msg"].removeprefix("Value error, ")
+        problems.append(f"{key}: {message}{found}")
+    return f"{file}: " + "; ".join(problems)

@@ -1,0 +1,76 @@
+"""Rigid-body dynamics of the recognised robot, evaluated by pinocchio.
+
+The pinocchio `Model` is built directly from the recognised links (not from a file), so the
+dynamics use exactly the masses, centres of mass and inertias the modules reported and the
+gravity their base mounting implies. Each `RigidBodyDynamics` keeps one pinocchio `Data`
+as scratch space; every call recomputes what it returns from its arguments alone, so no
+state carries over from one call to the next (not thread-safe: one per thread).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from modbot.model.links import LinkSpec, ToolSpec
+from modbot.model.transforms import Matrix
+
+TOOL_FRAME = "tool"
+
+
+def build_pinocchio_model(
+    links: Sequence[LinkSpec],
+    tool: ToolSpec,
+    gravity: Matrix,
+    velocity_limits: Matrix,
+    force_limits: Matrix,
+) -> pin.Model:
+    model = pin.Model()
+    model.name = "modbot"
+    model.gravity = pin.Motion(np.asarray(gravity, dtype=float), np.zeros(3))
+    parent = 0
+    for index, link in enumerate(links):
+        joint_model = pin.JointModelPZ() if link.joint == "P" else pin.JointModelRZ()
+        placement = pin.SE3(link.parent_to_joint[:3, :3].copy(), link.parent_to_joint[:3, 3].copy())
+        parent = model.addJoint(
+            parent,
+            joint_model,
+            placement,
+            f"joint{index + 1}_{link.module_id}",
+            np.array([force_limits[index]]),
+            np.array([velocity_limits[index]]),
+            np.array([link.limits[0]]),
+            np.array([link.limits[1]]),
+        )
+        model.appendBodyToJoint(
+            parent, pin.Inertia(link.mass, link.com.copy(), link.inertia.copy()), pin.SE3.Identity()
+        )
+    tool_placement = pin.SE3(tool.parent_to_tool[:3, :3].copy(), tool.parent_to_tool[:3, 3].copy())
+    model.appendBodyToJoint(
+        parent, pin.Inertia(tool.mass, tool.com.copy(), tool.inertia.copy()), tool_placement
+    )
+    model.addFrame(pin.Frame(TOOL_FRAME, parent, tool_placement, pin.FrameType.OP_FRAME))
+    return model
+
+
+class RigidBodyDynamics:
+    """H(q), C(q, q̇), g(q) and inverse dynamics, each from its arguments alone."""
+
+    def __init__(self, model: pin.Model) -> None:
+        self.model = model
+        self._data = model.createData()
+
+    def mass_matrix(self, q: Matrix) -> Matrix:
+        upper = pin.crba(self.model, self._data, q)
+        return np.triu(upper) + np.triu(upper, 1).T
+
+    def coriolis(self, q: Matrix, qd: Matrix) -> Matrix:
+        return np.array(pin.computeCoriolisMatrix(self.model, self._data, q, qd))
+
+    def gravity_torques(self, q: Matrix) -> Matrix:
+        return np.array(pin.computeGeneralizedGravity(self.model, self._data, q))
+
+    def inverse_dynamics(self, q: Matrix, qd: Matrix, qdd: Matrix) -> Matrix:
+        return np.array(pin.rnea(self.model, self._data, q, qd, qdd))

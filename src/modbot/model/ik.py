@@ -1,0 +1,309 @@
+"""Inverse kinematics and workspace membership of a recognised chain.
+
+`auto` uses the closed form where the geometry has one (Cartesian, cylindrical, SCARA; for
+position targets, or pose targets whose orientation the robot can hold) and otherwise damped
+least squares with restarts. `newton` is the seed's Newton–Raphson with the pseudo-inverse
+(Fig. 4.8), `dls` damped least squares. Joint limits are always respected. A target no
+solution reaches raises `UnreachableError`, saying how far it is from what the robot reaches.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from modbot.errors import ModbotError
+from modbot.model import kernels
+from modbot.model.closed_form import Candidates, ClosedFormSolver
+from modbot.model.errors import UnreachableError
+from modbot.model.transforms import Matrix, rotation_angle
+
+METHODS = ("auto", "closed_form", "newton", "dls")
+
+
+@dataclass(frozen=True)
+class IKResult:
+    """A joint vector and how well it reaches the target (errors in m and rad)."""
+
+    q: Matrix
+    converged: bool
+    iterations: int
+    error: float
+    method: str
+    rotation_error: float = 0.0
+
+
+@dataclass(frozen=True)
+class JointViolation:
+    """One joint that would have to leave its range to reach a point."""
+
+    joint: int
+    module_id: str
+    value: float
+    limit: float
+    excess: float
+
+    def __str__(self) -> str:
+        return (
+            f"joint {self.joint + 1} (module {self.module_id}) would need {self.value:.4f}, "
+            f"its limit is {self.limit:.4f} ({self.excess:.4f} beyond)"
+        )
+
+
+@dataclass(frozen=True)
+class Containment:
+    """Whether a point is in the workspace and, if not, why not."""
+
+    point: tuple[float, float, float]
+    inside: bool
+    violations: tuple[JointViolation, ...] = ()
+    distance: float = 0.0
+    q: Matrix | None = field(default=None, compare=False)
+
+    def __bool__(self) -> bool:
+        return self.inside
+
+    def __str__(self) -> str:
+        where = "(" + ", ".join(f"{v:.4f}" for v in self.point) + ")"
+        if self.inside:
+            return f"point {where} is inside the workspace"
+        reasons = [str(v) for v in self.violations]
+        if self.distance > 0:
+            reasons.append(f"it lies {self.distance:.4f} m from the nearest reachable point")
+        return f"point {where} is outside the workspace: " + "; ".join(reasons)
+
+
+@dataclass(frozen=True)
+class ChainKinematics:
+    """The arrays the kernels take, plus what IK needs to choose among solutions."""
+
+    placements: Matrix
+    kinds: Matrix
+    tool: Matrix
+    lower: Matrix
+    upper: Matrix
+    module_ids: tuple[str, ...]
+    solver: ClosedFormSolver | None
+    restarts: Matrix  # (k, n) fixed restart configurations, spread over the joint ranges
+
+    def fk(self, q: Matrix) -> Matrix:
+        result: Matrix = kernels.forward(self.placements, self.kinds, self.tool, q)
+        return result
+
+
+def restart_table(lower: Matrix, upper: Matrix, count: int) -> Matrix:
+    """Fixed, well-spread start configurations (a Halton sequence over the joint ranges)."""
+    primes = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37]
+    table = np.empty((count, len(lower)))
+    for row in range(count):
+        for column in range(len(lower)):
+            base = primes[column % len(primes)]
+            fraction, scale, index = 0.0, 1.0 / base, row + 1
+            while index:
+                fraction += (index % base) * scale
+                index //= base
+                scale /= base
+            table[row, column] = lower[column] + fraction * (upper[column] - lower[column])
+    return table
+
+
+def _violations(chain: ChainKinematics, q: Matrix) -> tuple[JointViolation, ...]:
+    found = []
+    for index, value in enumerate(q):
+        low, high = chain.lower[index], chain.upper[index]
+        if value < low - 1e-12 or value > high + 1e-12:
+            limit = low if value < low else high
+            found.append(
+                JointViolation(index, chain.module_ids[index], float(value), float(limit),
+                               float(abs(value - limit)))
+            )
+    return tuple(found)
+
+
+def _fit_revolute(chain: ChainKinematics, q: Matrix) -> Matrix:
+    """Shift revolute angles by whole turns into their range where that helps."""
+    fitted = q.copy()
+    for index in range(len(q)):
+        if chain.kinds[index] != kernels.REVOLUTE:
+            continue
+        for turn in (0.0, 2 * math.pi, -2 * math.pi):
+            if chain.lower[index] - 1e-12 <= q[index] + turn <= chain.upper[index] + 1e-12:
+                fitted[index] = q[index] + turn
+                break
+    return fitted
+
+
+def _excess(chain: ChainKinematics, q: Matrix) -> float:
+    return float(np.sum(np.maximum(chain.lower - q, 0.0) + np.maximum(q - chain.upper, 0.0)))
+
+
+def pick_closed_form(
+    chain: ChainKinematics, candidates: Candidates, q0: Matrix | None
+) -> tuple[Matrix | None, Matrix | None]:
+    """(solution within limits closest to q0 or None, least-violating candidate or None)."""
+    fitted = [_fit_revolute(chain, c) for c in candidates.solutions]
+    inside = [c for c in fitted if _excess(chain, c) <= 1e-12]
+    if inside:
+        if q0 is None or len(inside) == 1:
+            return np.clip(inside[0], chain.lower, chain.upper), None
+        best = min(inside, key=lambda c: float(np.sum((c - q0) ** 2)))
+        return np.clip(best, chain.lower, chain.upper), None
+    if not fitted:
+        return None, None
+    return None, min(fitted, key=lambda c: _excess(chain, c))
+
+
+def _as_target(target: object, n: int) -> tuple[Matrix, bool]:
+    array = np.asarray(target, dtype=float)
+    if array.shape == (3,):
+        pose = np.eye(4)
+        pose[:3, 3] = array
+        return pose, True
+    if array.shape == (4, 4):
+        return array, False
+    raise ValueError(f"an IK target is a point (3,) or a pose (4, 4), got shape {array.shape}")
+
+
+def solve(
+    chain: ChainKinematics,
+    target: object,
+    q0: object = None,
+    *,
+    method: str = "auto",
+    tol: float = 1e-6,
+    rotation_tol: float = 1e-6,
+    max_iterations: int = 100,
+    restarts: int = 20,
+    strict: bool = True,
+) -> IKResult:
+    if method not in METHODS:
+        raise ModbotError(f"unknown IK method '{method}'; choose one of {', '.join(METHODS)}")
+    n = len(chain.kinds)
+    try:
+        pose, position_only = _as_target(target, n)
+    except ValueError as error:
+        raise ModbotError(str(error)) from None
+    if not np.all(np.isfinite(pose)):
+        raise ModbotError("the IK target contains NaN or infinite values")
+    start = None if q0 is None else _check_q0(q0, n)
+    if method == "closed_form" and chain.solver is None:
+        raise ModbotError("this robot's geometry has no closed-form IK; use 'dls' or 'newton'")
+    if chain.solver is not None and method in ("auto", "closed_form"):
+        result = _closed_form(chain, pose, position_only, start, tol, rotation_tol)
+        if result is not None:
+            if not result.converged and strict:
+                _raise_unreachable(chain, pose[:3, 3], result)
+            return result
+        if method == "closed_form":
+            raise ModbotError(
+                "closed-form IK solves positions (or poses the robot's fixed orientation "
+                "matches); this target's orientation differs"
+            )
+    numeric = "newton" if method == "newton" else "dls"
+    starts = _starts(chain, start, restarts)
+    q, converged, iterations, residual, rotation_error = kernels.solve(
+        chain.placements, chain.kinds, chain.tool, pose, position_only, starts,
+        chain.lower, chain.upper, tol, rotation_tol, max_iterations,
+        kernels.NEWTON if numeric == "newton" else kernels.DLS,
+    )
+    result = IKResult(np.array(q), bool(converged), int(iterations), float(residual), numeric,
+                      float(rotation_error))
+    if not result.converged and strict:
+        _raise_unreachable(chain, pose[:3, 3], result)
+    return result
+
+
+def _check_q0(q0: object, n: int) -> Matrix:
+    array = np.asarray(q0, dtype=float)
+    if array.shape != (n,) or not np.all(np.isfinite(array)):
+        raise ModbotError(f"q0 must be {n} finite joint values, got {np.asarray(q0).tolist()}")
+    return array
+
+
+def _starts(chain: ChainKinematics, start: Matrix | None, restarts: int) -> Matrix:
+    first = start if start is not None else 0.5 * (chain.lower + chain.upper)
+    table = chain.restarts[: max(0, restarts)]
+    return np.ascontiguousarray(np.vstack([first[None, :], table]))
+
+
+def _closed_form(
+    chain: ChainKinematics,
+    pose: Matrix,
+    position_only: bool,
+    start: Matrix | None,
+    tol: float,
+    rotation_tol: float,
+) -> IKResult | None:
+    assert chain.solver is not None
+    candidates = chain.solver.candidates(pose[:3, 3])
+    inside, nearest = pick_closed_form(chain, candidates, start)
+    q = inside if inside is not None else nearest
+    if q is None:
+        return IKResult(np.full(len(chain.kinds), np.nan), False, 0, candidates.distance,
+                        "closed_form")
+    reached = chain.fk(q)
+    rotation_error = 0.0
+    if not position_only:
+        rotation_error = rotation_angle(pose[:3, :3] @ reached[:3, :3].T)
+        if rotation_error > rotation_tol:
+            return None
+    error = float(np.linalg.norm(reached[:3, 3] - pose[:3, 3]))
+    converged = inside is not None and error <= max(tol, 1e-9)
+    return IKResult(q, converged, 0, error, "closed_form", rotation_error)
+
+
+def _raise_unreachable(chain: ChainKinematics, point: Matrix, result: IKResult) -> None:
+    where = "(" + ", ".join(f"{v:.4f}" for v in point) + ")"
+    if not np.all(np.isfinite(result.q)):
+        raise UnreachableError(
+            f"target {where} is out of the robot's reach by {result.error:.4f} m", result.error
+        )
+    violations = _violations(chain, result.q)
+    if result.method == "closed_form" and violations:
+        at_limits = np.clip(result.q, chain.lower, chain.upper)
+        distance = float(np.linalg.norm(chain.fk(at_limits)[:3, 3] - point))
+        details = "; ".join(str(v) for v in violations)
+        raise UnreachableError(
+            f"target {where} is outside the workspace: {details}; with those joints at their "
+            f"limits the tool is {distance:.4f} m from the target",
+            distance,
+        )
+    raise UnreachableError(
+        f"target {where} is not reachable within the joint limits: the closest pose found "
+        f"is {result.error:.4g} m (and {result.rotation_error:.4g} rad) away",
+        result.error,
+    )
+
+
+def containment(chain: ChainKinematics, point: Sequence[float]) -> Containment:
+    target = np.asarray(point, dtype=float)
+    if target.shape != (3,) or not np.all(np.isfinite(target)):
+        raise ModbotError(f"a workspace point is three finite coordinates, got {list(point)}")
+    as_tuple = (float(target[0]), float(target[1]), float(target[2]))
+    if chain.solver is not None:
+        candidates = chain.solver.candidates(target)
+        inside, nearest = pick_closed_form(chain, candidates, None)
+        if inside is not None:
+            return Containment(as_tuple, True, q=inside)
+        if nearest is None:
+            return Containment(as_tuple, False, distance=candidates.distance)
+        clipped = np.clip(nearest, chain.lower, chain.upper)
+        distance = float(np.linalg.norm(chain.fk(clipped)[:3, 3] - target))
+        return Containment(as_tuple, False, _violations(chain, nearest), distance, q=nearest)
+    result = solve(chain, target, strict=False)
+    if result.converged:
+        return Containment(as_tuple, True, q=result.q)
+    # Which joints would have to give: solve again with the ranges opened up.
+    wide = ChainKinematics(
+        chain.placements, chain.kinds, chain.tool,
+        np.where(chain.kinds == kernels.REVOLUTE, -2 * math.pi, chain.lower - 10.0),
+        np.where(chain.kinds == kernels.REVOLUTE, 2 * math.pi, chain.upper + 10.0),
+        chain.module_ids, None, chain.restarts,
+    )
+    unlimited = solve(wide, target, strict=False)
+    violations = _violations(chain, _fit_revolute(chain, unlimited.q)) if unlimited.converged \
+        else ()
+    return Containment(as_tuple, False, violations, result.error, q=None)

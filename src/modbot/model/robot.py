@@ -1,0 +1,174 @@
+"""The recognised robot: what it is (chain, DH table, limits, masses) and what it can compute.
+
+A `Robot` is immutable once built by `recognise_structure`. Kinematics run in compiled
+kernels over the composed joint frames; dynamics in pinocchio over the same links. Joint
+vectors are SI (m for prismatic, rad for revolute joints), base to tip.
+
+Naming: `robot.gravity(q)` is the issue's gravity *torque* vector g(q) (alias
+`gravity_torques`); the gravity *acceleration* in the base frame is `robot.gravity_vector`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from modbot.errors import ModbotError
+from modbot.model import kernels
+from modbot.model.assembly import Assembly
+from modbot.model.chain import Chain, JointModule
+from modbot.model.dh import DHModel, DHRow
+from modbot.model.dynamics import RigidBodyDynamics, build_pinocchio_model
+from modbot.model.ik import ChainKinematics, Containment, IKResult, containment, solve
+from modbot.model.links import LinkSpec, ToolSpec
+from modbot.model.transforms import Matrix
+
+
+class Robot:
+    """A serial robot recognised from an assembly of modules."""
+
+    def __init__(
+        self,
+        *,
+        assembly: Assembly,
+        chain: Chain,
+        links: tuple[LinkSpec, ...],
+        tool_link: ToolSpec,
+        dh_model: DHModel,
+        geometry: str,
+        kinematics: ChainKinematics,
+    ) -> None:
+        self.assembly = assembly
+        self.name = assembly.name
+        self.geometry = geometry
+        self.modules: tuple[JointModule, ...] = chain.modules
+        self.links = links
+        self.tool_link = tool_link
+        self.n = len(links)
+        self.joint_types = tuple(link.joint for link in links)
+        self.dh: tuple[DHRow, ...] = dh_model.rows
+        self.base_transform = dh_model.base_transform
+        self.tool_transform = dh_model.tool_transform
+        self.base_type = chain.base
+        self.effector_type = chain.effector
+        self.connectors = chain.connectors
+        self.joint_limits = np.array([link.limits for link in links], dtype=float)
+        self.velocity_limits = np.array([m.type.velocity_limit for m in chain.modules])
+        self.force_limits = np.array([m.type.actuator.nominal_force for m in chain.modules])
+        self.gravity_vector = np.array(chain.gravity, dtype=float)
+        self._dh_model = dh_model
+        self._kinematics = kinematics
+        self._dynamics = RigidBodyDynamics(
+            build_pinocchio_model(
+                links, tool_link, self.gravity_vector, self.velocity_limits, self.force_limits
+            )
+        )
+        for array in (self.joint_limits, self.velocity_limits, self.force_limits,
+                      self.gravity_vector, self.base_transform, self.tool_transform):
+            array.setflags(write=False)
+
+    def __repr__(self) -> str:
+        return f"<Robot {self.name!r}: {self.geometry} {''.join(self.joint_types)}>"
+
+    @property
+    def pinocchio_model(self) -> Any:
+        """The pinocchio Model the dynamics use (build your own Data from it)."""
+        return self._dynamics.model
+
+    # -- kinematics ------------------------------------------------------------------------
+
+    def _q(self, q: object, name: str = "q") -> Matrix:
+        array = np.asarray(q, dtype=float)
+        if array.shape != (self.n,) or not np.all(np.isfinite(array)):
+            raise ModbotError(
+                f"{name} must be {self.n} finite joint values (m or rad) for robot "
+                f"'{self.name}', got {np.asarray(q).tolist()}"
+            )
+        return np.ascontiguousarray(array)
+
+    def fk(self, q: Sequence[float] | Matrix) -> Matrix:
+        """Tool pose (4, 4) in the base frame."""
+        k = self._kinematics
+        result: Matrix = kernels.forward(k.placements, k.kinds, k.tool, self._q(q))
+        return result
+
+    def link_frames(self, q: Sequence[float] | Matrix) -> list[Matrix]:
+        """Each joint's moving frame, then the tool frame, all in the base frame."""
+        k = self._kinematics
+        return list(kernels.link_frames(k.placements, k.kinds, k.tool, self._q(q)))
+
+    def jacobian(self, q: Sequence[float] | Matrix) -> Matrix:
+        """Geometric Jacobian (6, n) at the tool point: rows [linear; angular], base frame."""
+        k = self._kinematics
+        result: Matrix = kernels.jacobian(k.placements, k.kinds, k.tool, self._q(q))
+        return result
+
+    def dh_fk(self, q: Sequence[float] | Matrix) -> Matrix:
+        """Tool pose from the derived DH table (base · ΠA_i · tool); equals `fk`."""
+        return self._dh_model.fk(self._q(q))
+
+    def ik(
+        self,
+        target: Sequence[float] | Matrix,
+        q0: Sequence[float] | Matrix | None = None,
+        *,
+        method: str = "auto",
+        tol: float = 1e-6,
+        rotation_tol: float = 1e-6,
+        max_iterations: int = 100,
+        restarts: int = 20,
+        strict: bool = True,
+    ) -> IKResult:
+        """Joint values reaching a point (3,) or pose (4, 4) within the joint limits.
+
+        ``method``: "auto" (closed form where the geometry has one, else "dls"),
+        "closed_form", "newton" (pseudo-inverse Newton–Raphson, the seed's) or "dls"
+        (damped least squares). ``tol`` is in m, ``rotation_tol`` in rad. An unreachable
+        target raises `UnreachableError` saying how far off it is; with ``strict=False``
+        the best attempt is returned with ``converged=False`` instead.
+        """
+        return solve(
+            self._kinematics, target, q0, method=method, tol=tol, rotation_tol=rotation_tol,
+            max_iterations=max_iterations, restarts=restarts, strict=strict,
+        )
+
+    def contains(self, point: Sequence[float]) -> Containment:
+        """Whether the tool point can reach ``point`` within the joint limits, and if not why."""
+        return containment(self._kinematics, point)
+
+    # -- dynamics --------------------------------------------------------------------------
+
+    def mass_matrix(self, q: Sequence[float] | Matrix) -> Matrix:
+        """H(q) (n, n), symmetric positive definite."""
+        return self._dynamics.mass_matrix(self._q(q))
+
+    def coriolis(self, q: Sequence[float] | Matrix, qd: Sequence[float] | Matrix) -> Matrix:
+        """C(q, q̇) (n, n) such that C·q̇ is the Coriolis and centrifugal term."""
+        return self._dynamics.coriolis(self._q(q), self._q(qd, "qd"))
+
+    def gravity(self, q: Sequence[float] | Matrix) -> Matrix:
+        """g(q) (n,): joint forces/torques that hold the robot still against gravity."""
+        return self._dynamics.gravity_torques(self._q(q))
+
+    def gravity_torques(self, q: Sequence[float] | Matrix) -> Matrix:
+        """Same as `gravity(q)`, under a name that cannot be mistaken for the vector."""
+        return self._dynamics.gravity_torques(self._q(q))
+
+    def inverse_dynamics(
+        self,
+        q: Sequence[float] | Matrix,
+        qd: Sequence[float] | Matrix,
+        qdd: Sequence[float] | Matrix,
+    ) -> Matrix:
+        """τ = H(q)·q̈ + C(q, q̇)·q̇ + g(q) (n,), N or N·m."""
+        return self._dynamics.inverse_dynamics(self._q(q), self._q(qd, "qd"), self._q(qdd, "qdd"))
+
+    # -- export ----------------------------------------------------------------------------
+
+    def to_urdf(self) -> str:
+        """The recognised robot as URDF (loads in pinocchio and Robotics Toolbox)."""
+        from modbot.model.urdf import robot_to_urdf
+
+        return robot_to_urdf(self)
