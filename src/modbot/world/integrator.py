@@ -155,6 +155,33 @@ def _pneumatic_substep(
 
 
 @njit(cache=True)
+def valve_targets(
+    params: np.ndarray, volts: np.ndarray, dt: float, target: np.ndarray, decay: np.ndarray
+) -> None:
+    """Spool target of each held voltage and the spool lag's decay factor over one step dt."""
+    for i in range(volts.shape[0]):
+        p = params[i]
+        target[i] = spool_target(volts[i], p[COMMAND_MIN], p[COMMAND_CENTRE], p[COMMAND_MAX])
+        decay[i] = math.exp(-dt / p[SPOOL_TIME_CONSTANT])
+
+
+@njit(cache=True)
+def pneumatic_step(
+    params: np.ndarray,
+    state: np.ndarray,
+    target: np.ndarray,
+    decay: np.ndarray,
+    q: np.ndarray,
+    qd: np.ndarray,
+    dt: float,
+    force: np.ndarray,
+) -> None:
+    """Advance every joint's spool and chambers by dt at (q, q̇); write A·(pa − pb) to `force`."""
+    for i in range(q.shape[0]):
+        force[i] = _pneumatic_substep(params[i], state[i], target[i], decay[i], q[i], qd[i], dt)
+
+
+@njit(cache=True)
 def _friction_bound(p: np.ndarray, speed: float) -> float:
     """Largest dry-friction force at this sliding speed: Stribeck curve from static to Coulomb."""
     ratio = speed / p[STRIBECK_VELOCITY]
@@ -191,22 +218,16 @@ def advance(
     friction_impulse = np.zeros(n)
     stop_impulse = np.zeros(n)
     target = np.zeros(n)
-    spool_decay = np.zeros(n)
-    for i in range(n):
-        p = params[i]
-        target[i] = spool_target(volts[i], p[COMMAND_MIN], p[COMMAND_CENTRE], p[COMMAND_MAX])
-        spool_decay[i] = math.exp(-dt / p[SPOOL_TIME_CONSTANT])
+    decay = np.zeros(n)
+    valve_targets(params, volts, dt, target, decay)
     for _ in range(n_steps):
+        pneumatic_step(params, state, target, decay, q, qd, dt, force)
         for i in range(n):
-            p = params[i]
-            force[i] = (
-                _pneumatic_substep(p, state[i], target[i], spool_decay[i], q[i], qd[i], dt)
-                - bias[i]
-            )
+            force[i] -= bias[i]
             if push_steps[i] > 0:
                 force[i] += push_force[i]
                 push_steps[i] -= 1
-            bound[i] = dt * _friction_bound(p, abs(qd[i]))
+            bound[i] = dt * _friction_bound(params[i], abs(qd[i]))
         for i in range(n):
             acc = 0.0
             for j in range(n):

@@ -1,0 +1,45 @@
+"""A module's hardware boundary: what the resource agent needs from the joint it drives.
+
+Real hardware (valve DAC, pressure ADCs, position sensor on CAN) and the simulation offer
+the same three calls, so everything above a driver — the module's control loop and its
+agents — runs unchanged on either. A driver never decides anything: it reads, it writes,
+it stops.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+
+@dataclass(frozen=True)
+class JointReading:
+    """One sample of one module's sensors, as the converters deliver it.
+
+    position: m (or rad); pressure_a, pressure_b: gauge Pa of the chamber that pushes toward
+    +q and of the other one; acceleration: m/s² (or rad/s²) along the joint; time: s on the
+    clock of whoever sampled it.
+    """
+
+    time: float
+    position: float
+    pressure_a: float
+    pressure_b: float
+    acceleration: float
+
+
+@runtime_checkable
+class Driver(Protocol):
+    """The three things a module's software can do to its joint's hardware."""
+
+    def read_sensors(self) -> JointReading:
+        """The latest sample of the module's sensors."""
+        ...
+
+    def set_valve(self, volts: float) -> None:
+        """Command the proportional valve (0–10 V, 5 V centred); held until the next call."""
+        ...
+
+    def stop(self) -> None:
+        """Centre the valve: both chambers closed, the piston held by the trapped air."""
+        ...
