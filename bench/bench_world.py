@@ -6,7 +6,10 @@ differencing the position sensor, with velocity feed-forward, tracking a slow si
 joint; friction on). The anchor, in the same run, is a plain
 `mj_step` loop of the same MJCF model at the same 10 kHz with no pneumatics at all, and the
 naive coupling (MuJoCo stepping at 10 kHz, pneumatics applied before every step) shows what
-the world's coupling scheme buys. Each figure is the best of several repetitions.
+the world's coupling scheme buys. The same loop on the SCARA (whose inertia changes with q,
+so MuJoCo is consulted every millisecond) shows the general case, and the largest
+deviation of the world's SCARA from the naive coupling over 0.3 s of an open-loop valve
+pattern is the scheme's error. Each speed is the best of several repetitions.
 
     python bench/bench_world.py [--quick] [--json]
 """
@@ -26,22 +29,24 @@ from modbot.model.recognition import load
 from modbot.world import SimulatedWorld
 from modbot.world.reference import NaiveCoupling
 
-EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "cartesian_3dof.toml"
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 CONTROL_PERIOD_S = 1e-3
 FREQUENCY_HZ = 0.5
-KP_V_PER_M = 100.0
-KD_V_PER_M_PER_S = 10.0
+# PD gains per joint type: V/m and V/(m/s) for linear, V/rad and V/(rad/s) for rotary.
+GAINS = {"P": (100.0, 10.0), "R": (20.0, 2.0)}
 GOAL_REAL_TIME_FACTOR = 20.0
 
 
 def reference(world: SimulatedWorld, t: float) -> tuple[np.ndarray, np.ndarray]:
-    """A slow sinusoid per joint around mid-travel, ±1/3 of the travel, phases apart."""
+    """A sinusoid per joint around mid-travel, phases apart: ±1/3 of the travel, or less
+    where that would be faster than half the module's speed limit."""
     low, high = world.limits[:, 0], world.limits[:, 1]
-    phase = 2 * math.pi * FREQUENCY_HZ * t + np.arange(world.n) * 2.0 * math.pi / world.n
-    amplitude = (high - low) / 3.0
+    omega = 2 * math.pi * FREQUENCY_HZ
+    phase = omega * t + np.arange(world.n) * 2.0 * math.pi / world.n
+    amplitude = np.minimum((high - low) / 3.0, 0.5 * world.robot.velocity_limits / omega)
     return (
         0.5 * (low + high) + amplitude * np.sin(phase),
-        amplitude * 2 * math.pi * FREQUENCY_HZ * np.cos(phase),
+        amplitude * omega * np.cos(phase),
     )
 
 
@@ -50,6 +55,7 @@ def run_world(world: SimulatedWorld, simulated_s: float) -> tuple[float, float]:
     after the first second."""
     world.reset()
     centre = world.valve_centres
+    kp, kd = np.array([GAINS[kind] for kind in world.robot.joint_types]).T
     ticks = round(simulated_s / CONTROL_PERIOD_S)
     previous = world.read_sensors().position
     worst = 0.0
@@ -60,7 +66,7 @@ def run_world(world: SimulatedWorld, simulated_s: float) -> tuple[float, float]:
         previous = position
         q_ref, qd_ref = reference(world, tick * CONTROL_PERIOD_S)
         error = q_ref - position
-        volts = centre + KP_V_PER_M * error + KD_V_PER_M_PER_S * (qd_ref - velocity)
+        volts = centre + kp * error + kd * (qd_ref - velocity)
         world.step(np.clip(volts, 0.0, 10.0), CONTROL_PERIOD_S)
         if tick * CONTROL_PERIOD_S > 1.0:
             worst = max(worst, float(np.abs(error).max()))
@@ -91,6 +97,24 @@ def run_naive(world: SimulatedWorld, simulated_s: float) -> float:
     return time.perf_counter() - start
 
 
+def coupling_deviation(world: SimulatedWorld, simulated_s: float) -> tuple[float, float]:
+    """Largest |q_world − q_naive| under an open-loop valve pattern (frictionless world),
+    and the largest excursion from the start, for scale."""
+    start = world.limits.mean(axis=1)
+    world.reset(start)
+    naive = NaiveCoupling(world)
+    worst = excursion = 0.0
+    for tick in range(round(simulated_s / CONTROL_PERIOD_S)):
+        phase = 2 * math.pi * 2.0 * tick * CONTROL_PERIOD_S + np.arange(world.n)
+        volts = world.valve_centres + 0.5 * np.sin(phase)
+        world.step(volts, CONTROL_PERIOD_S)
+        naive.step(volts, CONTROL_PERIOD_S)
+        q = world.joint_state()[0]
+        worst = max(worst, float(np.abs(q - naive.joint_state()[0]).max()))
+        excursion = max(excursion, float(np.abs(q - start).max()))
+    return worst, excursion
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="short runs (≤ 30 s in all)")
@@ -98,15 +122,20 @@ def main() -> None:
     args = parser.parse_args()
     simulated_s, repeats = (4.0, 3) if args.quick else (20.0, 5)
 
-    robot = load(EXAMPLE)
+    robot = load(EXAMPLES / "cartesian_3dof.toml")
     world = SimulatedWorld(robot)
     frictionless = SimulatedWorld(robot, friction_scale=0.0)
-    run_world(world, 0.01)  # compile or load the kernels outside the timing
+    # A robot whose inertia changes with q, so MuJoCo is asked at every rigid-body step.
+    scara = SimulatedWorld(load(EXAMPLES / "scara_3dof.toml"))
+    for warm_up in (world, scara):  # compile or load the kernels outside the timing
+        run_world(warm_up, 0.01)
     run_naive(frictionless, 0.01)
 
     world_s, worst_error = min(run_world(world, simulated_s) for _ in range(repeats))
+    scara_s, scara_error = min(run_world(scara, simulated_s) for _ in range(repeats))
     plain_s = min(run_plain_mujoco(world.mjcf, simulated_s) for _ in range(repeats))
     naive_s = min(run_naive(frictionless, simulated_s) for _ in range(max(1, repeats - 2)))
+    deviation, excursion = coupling_deviation(SimulatedWorld(scara.robot, friction_scale=0.0), 0.3)
     world_rtf = simulated_s / world_s
     plain_rtf = simulated_s / plain_s
     figures = {
@@ -119,6 +148,10 @@ def main() -> None:
         "world_us_per_control_tick": round(world_s / (simulated_s / CONTROL_PERIOD_S) * 1e6, 2),
         "pd_control_worst_tracking_error_m": round(worst_error, 5),
         "pd_control_end_stop_hits": int(world.end_stop_hits.sum()),
+        "scara_world_real_time_factor": round(simulated_s / scara_s, 2),
+        "scara_pd_control_worst_tracking_error_rad_or_m": round(scara_error, 5),
+        "scara_coupling_max_deviation_rad": float(f"{deviation:.3g}"),
+        "scara_coupling_excursion_rad": round(excursion, 3),
         "goal_real_time_factor": GOAL_REAL_TIME_FACTOR,
         "goal_met": world_rtf >= GOAL_REAL_TIME_FACTOR,
     }

@@ -17,6 +17,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from modbot.model.errors import AssemblyError
+from modbot.model.robot import Robot
 
 _PAYLOAD_RADIUS = 0.02
 _LINK_RADIUS = 0.02
@@ -55,7 +56,7 @@ def _segment(start: Any, end: Any) -> str:
     return f'<geom type="capsule" size="{_LINK_RADIUS}" fromto="{_numbers(a)} {_numbers(b)}"/>'
 
 
-def to_mjcf(robot: Any, payload_kg: float = 0.0, *, timestep_s: float = 1e-4) -> str:
+def to_mjcf(robot: Robot, payload_kg: float = 0.0, *, timestep_s: float = 1e-4) -> str:
     """The MJCF text of `robot` with a payload of `payload_kg` at its tool centre point.
 
     `timestep_s` is MuJoCo's own step (the pneumatic rate by default), used by anyone who

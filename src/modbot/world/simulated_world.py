@@ -9,7 +9,8 @@ from Python at that rate would cost more than everything else together. So MuJoC
 evaluates the rigid body — mass matrix and bias forces of the assembled robot, gravity
 following the base mounting, payload at the tool — at the rigid-body rate (1 kHz by
 default, on a fixed grid of world time so results do not depend on how `step` calls are
-split), and the compiled kernel (`modbot.world.integrator`) sub-steps pneumatics, friction,
+split; once per reset for an all-prismatic robot, whose M and b are constant), and the
+compiled kernel (`modbot.world.integrator`) sub-steps pneumatics, friction,
 hard stops and the joint motion at the pneumatic rate with those terms frozen.
 
 End-stop counters: `cushion_entries[i]` counts every time joint i enters the cushioning
@@ -20,13 +21,12 @@ control cycle (0.01 mm/ms = 10 mm/s for a DGPIL); slower arrivals are contact, n
 
 from __future__ import annotations
 
-from typing import Any
-
 import mujoco
 import numpy as np
 
 from modbot.model.actuator import ActuatorSpec
 from modbot.model.mjcf import to_mjcf
+from modbot.model.robot import Robot
 from modbot.world import integrator as col
 from modbot.world.integrator import advance, first_command_outside, mobility_matrix
 from modbot.world.parameters import WorldConfigurationError, actuator_row, check_supply_pressure
@@ -50,7 +50,7 @@ class SimulatedWorld:
 
     def __init__(
         self,
-        robot: Any,
+        robot: Robot,
         *,
         payload_kg: float = 0.0,
         supply_pressure_pa: float | None = None,
@@ -77,6 +77,9 @@ class SimulatedWorld:
         self._model = mujoco.MjModel.from_xml_string(self.mjcf)
         self._data = mujoco.MjData(self._model)
         self._dt = 1.0 / pneumatic_rate_hz
+        # An all-prismatic chain never turns: M is constant, the bias is its constant weight
+        # and there is no Coriolis term, so MuJoCo is asked once per reset, not per step.
+        self._rigid_body_constant = all(kind == "P" for kind in robot.joint_types)
         self._substeps_per_refresh = pneumatic_rate_hz // rigid_body_rate_hz
         supply = [
             spec.supply_pressure_pa if supply_pressure_pa is None else supply_pressure_pa
@@ -128,7 +131,7 @@ class SimulatedWorld:
                 f"pneumatic_rate_hz={pneumatic_rate_hz}"
             )
 
-    def _actuator_specs(self, robot: Any) -> list[ActuatorSpec]:
+    def _actuator_specs(self, robot: Robot) -> list[ActuatorSpec]:
         """Each joint's actuator, checked against the joint it drives."""
         modules = {module.id: module for module in robot.modules}
         specs = []
@@ -267,7 +270,10 @@ class SimulatedWorld:
         self._velocity_before[:] = self._qd
         while remaining:
             if self._since_refresh == self._substeps_per_refresh:
-                self._refresh_rigid_body()
+                if self._rigid_body_constant:
+                    self._since_refresh = 0
+                else:
+                    self._refresh_rigid_body()
             chunk = min(remaining, self._substeps_per_refresh - self._since_refresh)
             advance(
                 self._params,
