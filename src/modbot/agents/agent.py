@@ -42,6 +42,7 @@ from modbot.agents.template import MessageTemplate
 
 if TYPE_CHECKING:
     from modbot.agents.contract_net import ContractNetResult, Evaluate
+    from modbot.agents.distribution import AgentDescription
     from modbot.agents.platform import Platform
     from modbot.agents.subscription import Subscription
     from modbot.agents.yellow_pages import YellowPagesClient
@@ -84,6 +85,8 @@ class Agent:
         #: Topics others may `subscribe` to; publish with `notify`.
         self.notice_topics: set[str] = set()
         self.behaviour_errors: list[tuple[str, str]] = []
+        #: How to rebuild this agent elsewhere (set by the distribution agent), for `migrate`.
+        self.description: AgentDescription | None = None
         self._platform: Platform | None = None
         self._mailbox = Mailbox(self.aid.name, mailbox_size)
         self._claims: list[tuple[MessageTemplate, Mailbox]] = []
@@ -428,6 +431,12 @@ class Agent:
     def notify(self, topic: str, content: JSONValue) -> int:
         """Send ``content`` to every subscriber of notice ``topic``; returns how many."""
         return _subscription.notify(self, topic, content)
+
+    async def migrate(self, destination: AgentId | str, *, timeout: float = 5.0) -> None:
+        """Move to the host of distribution agent ``destination``; see `distribution.migrate`."""
+        from modbot.agents.distribution import migrate
+
+        await migrate(self, destination, timeout=timeout)
 
     def yellow_pages(self, directory: AgentId | str) -> YellowPagesClient:
         """A client for the yellow-pages agent ``directory``, acting as this agent."""

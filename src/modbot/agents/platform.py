@@ -161,6 +161,17 @@ class Platform:
             self.transport.detach(agent.aid)
             self._on_agent_gone(agent.aid)
 
+    def _release_name(self, agent: Agent) -> None:
+        """Free ``agent``'s name while it migrates (the new copy takes it over)."""
+        if self._agents.get(agent.name) is agent:
+            del self._agents[agent.name]
+            self.transport.detach(agent.aid)
+
+    def _reclaim_name(self, agent: Agent) -> None:
+        """Undo `_release_name` after a failed migration."""
+        self.transport.attach(agent.aid)
+        self._agents[agent.name] = agent
+
     # -- messages -------------------------------------------------------------------------
     def send(self, message: AclMessage) -> None:
         """Route ``message`` to each receiver, locally or through the transport.

@@ -234,28 +234,36 @@ def native_skill(
 
 def native_skills_of(agent: Agent) -> list[AtomicSkill]:
     """The atomic skills the class of ``agent`` marks with `native_skill`, bound to it."""
-    skills = []
-    for attribute, mark in type(agent).native_skill_table().items():
-        bid_name = mark["bid"]
-        bidder: Callable[[dict[str, JSONValue]], JSONValue] | None = None
-        if bid_name is not None:
-            method = getattr(agent, bid_name)
+    return [bind_native(agent, attribute) for attribute in type(agent).native_skill_table()]
 
-            def bidder(args: dict[str, JSONValue], _method: Any = method) -> JSONValue:
-                return _method(**args)
 
-        skills.append(
-            AtomicSkill(
-                mark["name"],
-                getattr(agent, attribute),
-                parameters=dict(mark["parameters"]),
-                doc=mark["doc"],
-                exclusive=mark["exclusive"],
-                bid=bidder,
-                native=attribute,
-            )
-        )
-    return skills
+def bind_native(
+    agent: Agent,
+    attribute: str,
+    *,
+    name: str | None = None,
+    parameters: dict[str, JSONValue] | None = None,
+    doc: str | None = None,
+    exclusive: bool | None = None,
+) -> AtomicSkill:
+    """The atomic skill of native method ``attribute`` of ``agent``, options overridable."""
+    mark = type(agent).native_skill_table()[attribute]
+    bidder: Callable[[dict[str, JSONValue]], JSONValue] | None = None
+    if mark["bid"] is not None:
+        method = getattr(agent, mark["bid"])
+
+        def bidder(args: dict[str, JSONValue]) -> JSONValue:
+            return method(**args)
+
+    return AtomicSkill(
+        name or mark["name"],
+        getattr(agent, attribute),
+        parameters=dict(parameters if parameters is not None else mark["parameters"]),
+        doc=doc if doc is not None else mark["doc"],
+        exclusive=mark["exclusive"] if exclusive is None else exclusive,
+        bid=bidder,
+        native=attribute,
+    )
 
 
 def _type_name(annotation: Any) -> str:
