@@ -48,7 +48,8 @@ def test_joint_limits_are_table_4_3(cartesian: modbot.Robot) -> None:
     np.testing.assert_allclose(cartesian.joint_limits, [[0.0, 0.3]] * 3)
     np.testing.assert_allclose(cartesian.velocity_limits, [1.0] * 3)
     # 483 N at 6 bar (Table 3.1): the piston area of a 32 mm bore times the supply pressure.
-    np.testing.assert_allclose(cartesian.force_limits, [math.pi * 0.032**2 / 4 * 6e5] * 3, rtol=1e-7)
+    area = math.pi * 0.032**2 / 4
+    np.testing.assert_allclose(cartesian.force_limits, [area * 6e5] * 3, rtol=1e-7)
     assert cartesian.force_limits[0] == pytest.approx(483, abs=0.5)
 
 

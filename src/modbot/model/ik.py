@@ -89,6 +89,11 @@ class ChainKinematics:
     solver: ClosedFormSolver | None
     restarts: Matrix  # (k, n) fixed restart configurations, spread over the joint ranges
 
+    @property
+    def middle(self) -> Matrix:
+        """The default first start: the middle of every joint range."""
+        return 0.5 * (self.lower + self.upper)
+
     def fk(self, q: Matrix) -> Matrix:
         result: Matrix = kernels.forward(self.placements, self.kinds, self.tool, q)
         return result
@@ -156,8 +161,8 @@ def pick_closed_form(
     return None, min(fitted, key=lambda c: _excess(chain, c))
 
 
-def _as_target(target: object, n: int) -> tuple[Matrix, bool]:
-    array = np.asarray(target, dtype=float)
+def _as_target(target: object) -> tuple[Matrix, bool]:
+    array = np.ascontiguousarray(target, dtype=float)
     if array.shape == (3,):
         pose = np.eye(4)
         pose[:3, 3] = array
@@ -183,7 +188,7 @@ def solve(
         raise ModbotError(f"unknown IK method '{method}'; choose one of {', '.join(METHODS)}")
     n = len(chain.kinds)
     try:
-        pose, position_only = _as_target(target, n)
+        pose, position_only = _as_target(target)
     except ValueError as error:
         raise ModbotError(str(error)) from None
     if not np.all(np.isfinite(pose)):
@@ -203,30 +208,47 @@ def solve(
                 "matches); this target's orientation differs"
             )
     numeric = "newton" if method == "newton" else "dls"
-    starts = _starts(chain, start, restarts)
+    first = start if start is not None else chain.middle
     q, converged, iterations, residual, rotation_error = kernels.solve(
-        chain.placements, chain.kinds, chain.tool, pose, position_only, starts,
-        chain.lower, chain.upper, tol, rotation_tol, max_iterations,
-        kernels.NEWTON if numeric == "newton" else kernels.DLS,
+        chain.placements, chain.kinds, chain.tool, pose, position_only, first,
+        chain.restarts[: max(0, restarts)], chain.lower, chain.upper, tol, rotation_tol,
+        max_iterations, kernels.NEWTON if numeric == "newton" else kernels.DLS,
     )
-    result = IKResult(np.array(q), bool(converged), int(iterations), float(residual), numeric,
-                      float(rotation_error))
-    if not result.converged and strict:
+    if converged:
+        return IKResult(q, True, int(iterations), float(residual), numeric,
+                        float(rotation_error))
+    result = _best_within_limits(chain, pose, position_only, q, int(iterations), numeric)
+    if strict:
         _raise_unreachable(chain, pose[:3, 3], result)
     return result
 
 
+def _best_within_limits(
+    chain: ChainKinematics,
+    pose: Matrix,
+    position_only: bool,
+    q: Matrix,
+    iterations: int,
+    method: str,
+) -> IKResult:
+    """The best attempt folded and clipped into the joint ranges, with its true residual."""
+    inside = np.clip(_fit_revolute(chain, _wrap_revolute(chain, q)), chain.lower, chain.upper)
+    reached = chain.fk(inside)
+    error = float(np.linalg.norm(reached[:3, 3] - pose[:3, 3]))
+    rotation = 0.0 if position_only else rotation_angle(pose[:3, :3] @ reached[:3, :3].T)
+    return IKResult(inside, False, iterations, error, method, rotation)
+
+
+def _wrap_revolute(chain: ChainKinematics, q: Matrix) -> Matrix:
+    revolute = chain.kinds == kernels.REVOLUTE
+    return np.where(revolute, (q + math.pi) % (2 * math.pi) - math.pi, q)
+
+
 def _check_q0(q0: object, n: int) -> Matrix:
-    array = np.asarray(q0, dtype=float)
+    array = np.ascontiguousarray(q0, dtype=float)
     if array.shape != (n,) or not np.all(np.isfinite(array)):
         raise ModbotError(f"q0 must be {n} finite joint values, got {np.asarray(q0).tolist()}")
     return array
-
-
-def _starts(chain: ChainKinematics, start: Matrix | None, restarts: int) -> Matrix:
-    first = start if start is not None else 0.5 * (chain.lower + chain.upper)
-    table = chain.restarts[: max(0, restarts)]
-    return np.ascontiguousarray(np.vstack([first[None, :], table]))
 
 
 def _closed_form(

@@ -158,54 +158,211 @@ def _norms(error):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
-def solve(placements, kinds, tool, target, position_only, starts, lower, upper,  # type: ignore[no-untyped-def]
+def _chain_into(placements, kinds, tool, q, frames):  # type: ignore[no-untyped-def]
+    """Fill frames (n + 1, 4, 4) with every moving joint frame and the tool, no allocation."""
+    n = kinds.shape[0]
+    for i in range(n):
+        for r in range(3):
+            for c in range(4):
+                total = 0.0
+                if i == 0:
+                    total = placements[0, r, c]
+                else:
+                    for k in range(3):
+                        total += frames[i - 1, r, k] * placements[i, k, c]
+                    if c == 3:
+                        total += frames[i - 1, r, 3]
+                frames[i, r, c] = total
+        if kinds[i] == PRISMATIC:
+            for r in range(3):
+                frames[i, r, 3] += frames[i, r, 2] * q[i]
+        else:
+            cosine = math.cos(q[i])
+            sine = math.sin(q[i])
+            for r in range(3):
+                x = frames[i, r, 0]
+                y = frames[i, r, 1]
+                frames[i, r, 0] = cosine * x + sine * y
+                frames[i, r, 1] = -sine * x + cosine * y
+    for r in range(3):
+        for c in range(4):
+            total = 0.0
+            for k in range(3):
+                total += frames[n - 1, r, k] * tool[k, c]
+            if c == 3:
+                total += frames[n - 1, r, 3]
+            frames[n, r, c] = total
+
+
+@njit(cache=True)
+def _jacobian_into(frames, kinds, jac):  # type: ignore[no-untyped-def]
+    n = kinds.shape[0]
+    for i in range(n):
+        if kinds[i] == PRISMATIC:
+            for k in range(3):
+                jac[k, i] = frames[i, k, 2]
+                jac[3 + k, i] = 0.0
+        else:
+            rx = frames[n, 0, 3] - frames[i, 0, 3]
+            ry = frames[n, 1, 3] - frames[i, 1, 3]
+            rz = frames[n, 2, 3] - frames[i, 2, 3]
+            ax = frames[i, 0, 2]
+            ay = frames[i, 1, 2]
+            az = frames[i, 2, 2]
+            jac[0, i] = ay * rz - az * ry
+            jac[1, i] = az * rx - ax * rz
+            jac[2, i] = ax * ry - ay * rx
+            jac[3, i] = ax
+            jac[4, i] = ay
+            jac[5, i] = az
+
+
+@njit(cache=True)
+def _residual_into(target, end, rows, error):  # type: ignore[no-untyped-def]
+    for k in range(3):
+        error[k] = target[k, 3] - end[k, 3]
+    if rows == 6:
+        rotation = _rotation_error(target, end)
+        for k in range(3):
+            error[3 + k] = rotation[k]
+
+
+@njit(cache=True)
+def _damped_step(jac, error, rows, damping, normal, rhs, step):  # type: ignore[no-untyped-def]
+    """step = (JᵀJ + λI)⁻¹ Jᵀ e by Cholesky, in place (n is small)."""
+    n = step.shape[0]
+    for a in range(n):
+        total = 0.0
+        for r in range(rows):
+            total += jac[r, a] * error[r]
+        rhs[a] = total
+        for b in range(a + 1):
+            total = 0.0
+            for r in range(rows):
+                total += jac[r, a] * jac[r, b]
+            normal[a, b] = total
+        normal[a, a] += damping
+    for a in range(n):  # L·Lᵀ, L stored in the lower triangle
+        for b in range(a + 1):
+            total = normal[a, b]
+            for k in range(b):
+                total -= normal[a, k] * normal[b, k]
+            if a == b:
+                normal[a, a] = math.sqrt(max(total, 1e-300))
+            else:
+                normal[a, b] = total / normal[b, b]
+    for a in range(n):
+        total = rhs[a]
+        for k in range(a):
+            total -= normal[a, k] * step[k]
+        step[a] = total / normal[a, a]
+    for a in range(n - 1, -1, -1):
+        total = step[a]
+        for k in range(a + 1, n):
+            total -= normal[k, a] * step[k]
+        step[a] = total / normal[a, a]
+
+
+@njit(cache=True)
+def solve(placements, kinds, tool, target, position_only, first, starts, lower, upper,  # type: ignore[no-untyped-def]
           tolerance, rotation_tolerance, max_iterations, method):
     """Iterate from each start in turn until one converges within the joint limits.
 
     NEWTON is the seed's Newton–Raphson step q ← q + pinv(J)·e; DLS is damped least squares
-    with the error-dependent damping of Sugihara (2011), robust near singularities. Each
-    step is clipped to the joint limits; an attempt that stops moving gives way to the next
-    start. Returns (q, converged, iterations, position error, rotation error) of the
-    converged solution or of the best attempt.
+    with the error-dependent damping of Sugihara (2011), robust near singularities. Steps
+    are not clipped at first (clipping stalls the iteration against a limit); a converged
+    solution is folded into the joint ranges (whole turns for revolute joints) and accepted
+    if it is inside them, otherwise the attempt goes on from the clipped point with every
+    step projected into the ranges. An attempt that stops improving gives way to the next
+    start. Starts are clipped into the ranges. Returns (q, converged, iterations,
+    position error, rotation error) of the solution or of the best attempt.
     """
     n = kinds.shape[0]
-    best_q = starts[0].copy()
+    rows = 3 if position_only else 6
+    frames = np.empty((n + 1, 4, 4))
+    jac = np.empty((6, n))
+    error = np.empty(6)
+    normal = np.empty((n, n))
+    rhs = np.empty(n)
+    step = np.empty(n)
+    q = np.empty(n)
+    best_q = first.copy()
     best_cost = np.inf
     best_position = np.inf
     best_rotation = np.inf
     iterations = 0
-    for attempt in range(starts.shape[0]):
-        q = starts[attempt].copy()
+    for attempt in range(starts.shape[0] + 1):
         for k in range(n):
-            q[k] = min(max(q[k], lower[k]), upper[k])
+            start = first[k] if attempt == 0 else starts[attempt - 1, k]
+            q[k] = min(max(start, lower[k]), upper[k])
+        attempt_best = np.inf
+        since_better = 0
+        clipping = False
         for step_index in range(max_iterations + 1):
-            end, full = _pose_and_jacobian(placements, kinds, tool, q)
-            error = _residual(target, end, position_only)
-            position, rotation = _norms(error)
-            if position + rotation < best_cost:
-                best_cost = position + rotation
+            _chain_into(placements, kinds, tool, q, frames)
+            _residual_into(target, frames[n], rows, error)
+            position = math.sqrt(error[0] ** 2 + error[1] ** 2 + error[2] ** 2)
+            rotation = 0.0
+            if rows == 6:
+                rotation = math.sqrt(error[3] ** 2 + error[4] ** 2 + error[5] ** 2)
+            cost = position + rotation
+            if cost < best_cost:
+                best_cost = cost
                 best_q[:] = q
                 best_position = position
                 best_rotation = rotation
             if position <= tolerance and rotation <= rotation_tolerance:
-                return best_q, True, iterations, best_position, best_rotation
+                if _fold_into_limits(q, kinds, lower, upper):
+                    best_q[:] = q
+                    return best_q, True, iterations, position, rotation
+                if clipping:
+                    break
+                # Converged outside the ranges: go on from the clipped point, now projecting
+                # every step into the ranges (redundant joints can then slide inside).
+                clipping = True
+                for k in range(n):
+                    q[k] = min(max(q[k], lower[k]), upper[k])
+                attempt_best = np.inf
+                since_better = 0
+                continue
+            if cost < 0.999 * attempt_best:
+                attempt_best = cost
+                since_better = 0
+            else:
+                since_better += 1
+                if since_better >= 8:
+                    break
             if step_index == max_iterations:
                 break
             iterations += 1
-            jac = np.ascontiguousarray(full[: error.shape[0]])
+            _jacobian_into(frames, kinds, jac)
             if method == NEWTON:
-                step = np.linalg.pinv(jac) @ error
+                pinv_step = np.linalg.pinv(np.ascontiguousarray(jac[:rows])) @ error[:rows]
+                step[:] = pinv_step
             else:
-                normal = jac.T @ jac
-                damping = 0.5 * (error @ error) + 1e-9
-                for k in range(n):
-                    normal[k, k] += damping
-                step = np.linalg.solve(normal, jac.T @ error)
-            moved = 0.0
+                energy = 0.0
+                for r in range(rows):
+                    energy += error[r] * error[r]
+                _damped_step(jac, error, rows, 0.5 * energy + 1e-9, normal, rhs, step)
             for k in range(n):
-                updated = min(max(q[k] + step[k], lower[k]), upper[k])
-                moved += (updated - q[k]) ** 2
-                q[k] = updated
-            if moved < 1e-28:
-                break
+                q[k] += step[k]
+                if clipping:
+                    q[k] = min(max(q[k], lower[k]), upper[k])
     return best_q, False, iterations, best_position, best_rotation
+
+
+@njit(cache=True)
+def _fold_into_limits(q, kinds, lower, upper):  # type: ignore[no-untyped-def]
+    """Turn revolute angles by whole turns into their range; False if some joint stays out."""
+    for k in range(q.shape[0]):
+        if kinds[k] == REVOLUTE:
+            value = (q[k] + math.pi) % (2.0 * math.pi) - math.pi
+            if value < lower[k] - 1e-12:
+                value += 2.0 * math.pi
+            elif value > upper[k] + 1e-12:
+                value -= 2.0 * math.pi
+            q[k] = value
+        if q[k] < lower[k] - 1e-12 or q[k] > upper[k] + 1e-12:
+            return False
+        q[k] = min(max(q[k], lower[k]), upper[k])
+    return True

@@ -77,7 +77,9 @@ def _lump(bodies: list[_Body]) -> _Body:
 def build_links(chain: Chain) -> tuple[tuple[LinkSpec, ...], ToolSpec]:
     links = []
     count = len(chain.modules)
-    incoming = chain.base.mount.matrix()  # the current module's input port, in the parent frame
+    first = chain.connectors[0]
+    # The current module's input port, in the previous joint's moving frame (base frame first).
+    incoming = chain.base.mount.matrix() @ first.type.transform(first.orientation)
     for index, module in enumerate(chain.modules):
         kind = module.type
         parent_to_joint = incoming @ kind.joint_frame.matrix()
