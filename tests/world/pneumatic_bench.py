@@ -12,10 +12,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from modbot.model.actuator import ActuatorSpec, FrictionSpec, SensorSpec, ValveSpec, bore_area
-from modbot.world import integrator as col
-from modbot.world.integrator import advance, mobility_matrix
+from modbot.world import kernel as col
+from modbot.world.kernel import ATMOSPHERE, advance, centred_equilibrium_pressure, mobility_matrix
 from modbot.world.parameters import actuator_row
-from modbot.world.pneumatics import ATMOSPHERE, centred_equilibrium_pressure
 
 LITRE_PER_S_BAR = 1e-3 / 1e5  # l/(s·bar) in m³/(s·Pa)
 

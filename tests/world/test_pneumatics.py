@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from modbot.model.actuator import ActuatorSpec, FrictionSpec
-from modbot.world import integrator as col
-from modbot.world.pneumatics import (
+from modbot.world import kernel as col
+from modbot.world.kernel import (
     ATMOSPHERE,
     GAS_CONSTANT,
     ISO_REFERENCE_DENSITY,

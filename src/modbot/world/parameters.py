@@ -1,6 +1,6 @@
 """Turning catalogue actuator specs into the numeric table the compiled kernel reads.
 
-The kernel takes one float row per joint (columns named in `modbot.world.integrator`) so
+The kernel takes one float row per joint (columns named in `modbot.world.kernel`) so
 that it never touches Python objects. The world's own knobs — the supply pressure it is
 fed and a friction mismatch the controller is not told about — are applied here.
 """
@@ -11,8 +11,8 @@ import numpy as np
 
 from modbot.errors import ModbotError
 from modbot.model.actuator import ActuatorSpec
-from modbot.world import integrator as col
-from modbot.world.pneumatics import ATMOSPHERE
+from modbot.world import kernel as col
+from modbot.world.kernel import ATMOSPHERE
 
 CONTROL_CYCLE_S = 1e-3
 """The module's control cycle (R-HW-2): the time base of the end-stop hit threshold."""

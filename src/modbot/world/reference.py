@@ -13,7 +13,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from modbot.world.integrator import pneumatic_step, valve_targets
+from modbot.world.kernel import pneumatic_step, valve_targets
 from modbot.world.parameters import WorldConfigurationError
 from modbot.world.sensors import FloatArray
 from modbot.world.simulated_world import SimulatedWorld

@@ -10,7 +10,7 @@ evaluates the rigid body — mass matrix and bias forces of the assembled robot,
 following the base mounting, payload at the tool — at the rigid-body rate (1 kHz by
 default, on a fixed grid of world time so results do not depend on how `step` calls are
 split; once per reset for an all-prismatic robot, whose M and b are constant), and the
-compiled kernel (`modbot.world.integrator`) sub-steps pneumatics, friction,
+compiled kernel (`modbot.world.kernel`) sub-steps pneumatics, friction,
 hard stops and the joint motion at the pneumatic rate with those terms frozen.
 
 End-stop counters: `cushion_entries[i]` counts every time joint i enters the cushioning
@@ -27,10 +27,15 @@ import numpy as np
 from modbot.model.actuator import ActuatorSpec
 from modbot.model.mjcf import to_mjcf
 from modbot.model.robot import Robot
-from modbot.world import integrator as col
-from modbot.world.integrator import advance, first_command_outside, mobility_matrix
+from modbot.world import kernel as col
+from modbot.world.kernel import (
+    ATMOSPHERE,
+    advance,
+    centred_equilibrium_pressure,
+    first_command_outside,
+    mobility_matrix,
+)
 from modbot.world.parameters import WorldConfigurationError, actuator_row, check_supply_pressure
-from modbot.world.pneumatics import ATMOSPHERE, centred_equilibrium_pressure
 from modbot.world.sensors import FloatArray, Quantiser, SensorReading
 
 MIN_PNEUMATIC_RATE_HZ = 10_000
