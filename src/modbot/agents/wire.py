@@ -85,9 +85,13 @@ def message_to_dict(message: AclMessage) -> dict[str, Any]:
     return wire
 
 
-def encode_message(message: AclMessage) -> bytes:
-    """UTF-8 JSON bytes of ``message``; raises `MessageError` for non-JSON content."""
-    check_json_content(message.content, f"message {message.describe()}: content")
+def encode_message(message: AclMessage, *, check: bool = True) -> bytes:
+    """UTF-8 JSON bytes of ``message``; raises `MessageError` for non-JSON content.
+
+    ``check=False`` skips the content check when the platform already made it at send time.
+    """
+    if check:
+        check_json_content(message.content, f"message {message.describe()}: content")
     return json.dumps(message_to_dict(message), separators=(",", ":")).encode()
 
 

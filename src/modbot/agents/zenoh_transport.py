@@ -1,0 +1,294 @@
+"""The Zenoh transport: platforms in other processes and on other hosts.
+
+Key expressions under a namespace (default ``modbot``):
+
+* ``<ns>/acl/<agent>`` — ACL messages to one agent (one subscriber per local agent);
+* ``<ns>/topic/<topic>`` — topic streams (telemetry);
+* ``<ns>/alive/<agent>`` — a liveliness token per agent: presence, and fast leave
+  notices when a process dies (its session's tokens vanish).
+
+Every payload carries an HMAC-SHA256 tag (Zenoh attachment) made with the platform key over
+the key expression and the payload. Samples without a valid tag are dropped and counted
+(``rejected``) before they reach the event loop, so a process without the key can neither
+register in the yellow pages nor make an agent act. A liveliness token vanishing only
+counts as a leave once a liveliness query confirms no such token is left, so a rogue
+cannot fake a leave by declaring and dropping a token of the same name.
+
+Zenoh callbacks run on Zenoh's threads; they only check the tag, copy the bytes and hand
+them to the event loop with ``call_soon_threadsafe`` — a slow agent never stalls Zenoh.
+
+Configuration is built in code (`zenoh_config`): peer or client mode, ``tcp/127.0.0.1``
+endpoints, multicast scouting **off** unless ``scout=True`` (for LANs; Zenoh's stock
+configuration scouts on every interface, which we never allow by default), and a 1 s
+transport lease so a frozen peer is noticed within about a second.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import logging
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any
+
+import zenoh
+
+from modbot.agents.aid import AgentId
+from modbot.agents.auth import PlatformKey
+from modbot.agents.errors import InvalidAgentId, PlatformError
+from modbot.agents.message import AclMessage, JSONValue
+from modbot.agents.topics import TopicSubscription, check_topic
+from modbot.agents.transport import Transport
+from modbot.agents.wire import MalformedMessage, decode_message, encode_message
+
+if TYPE_CHECKING:
+    from modbot.agents.platform import Platform
+
+logger = logging.getLogger(__name__)
+
+#: The default TCP port of a site's first peer or router.
+DEFAULT_PORT = 7447
+_MAX_PUBLISHERS = 1024
+
+
+def zenoh_config(
+    *,
+    mode: str = "peer",
+    listen: Sequence[str] = (),
+    connect: Sequence[str] = (),
+    scout: bool = False,
+    lease_ms: int = 1000,
+) -> zenoh.Config:
+    """A Zenoh configuration with safe defaults (loopback endpoints, no multicast).
+
+    ``scout=True`` enables multicast scouting for plug-and-produce discovery on a LAN.
+    """
+    if mode not in ("peer", "client", "router"):
+        raise PlatformError(f"zenoh mode {mode!r}: expected 'peer', 'client' or 'router'")
+    if mode == "client" and not connect:
+        raise PlatformError("zenoh client mode needs at least one connect endpoint")
+    for endpoint in (*listen, *connect):
+        if not isinstance(endpoint, str) or "/" not in endpoint:
+            raise PlatformError(f"zenoh endpoint {endpoint!r}: expected e.g. tcp/127.0.0.1:7447")
+    config = zenoh.Config()
+    config.insert_json5("mode", json.dumps(mode))
+    config.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    config.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    config.insert_json5("scouting/multicast/enabled", json.dumps(scout))
+    config.insert_json5("transport/link/tx/lease", json.dumps(lease_ms))
+    return config
+
+
+class ZenohTransport(Transport):
+    """ACL messages, topics and presence over one Zenoh session.
+
+    ``key`` defaults to `PlatformKey.from_env` (``MODBOT_PLATFORM_KEY``); without a key the
+    transport refuses to open. ``listen`` defaults to an ephemeral loopback port;
+    ``connect`` lists peers or routers to join. Pass ``config`` to use your own Zenoh
+    configuration instead (you then own its safety).
+    """
+
+    def __init__(
+        self,
+        *,
+        key: PlatformKey | None = None,
+        listen: Sequence[str] = ("tcp/127.0.0.1:0",),
+        connect: Sequence[str] = (),
+        mode: str = "peer",
+        scout: bool = False,
+        namespace: str = "modbot",
+        config: zenoh.Config | None = None,
+    ) -> None:
+        super().__init__()
+        check_topic(namespace)
+        self.key = key if key is not None else PlatformKey.from_env()
+        self.namespace = namespace
+        self._config = (
+            config
+            if config is not None
+            else zenoh_config(mode=mode, listen=listen, connect=connect, scout=scout)
+        )
+        self.session: zenoh.Session | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._inboxes: dict[str, tuple[Any, Any]] = {}
+        self._publishers: dict[str, Any] = {}
+        self._topic_subscribers: dict[int, Any] = {}
+        self._presence: Any = None
+        self.remote_agents: set[str] = set()
+        self._last: tuple[AclMessage | None, bytes] = (None, b"")
+        self.counters = {"sent": 0, "received": 0, "rejected": 0, "topic_rejected": 0}
+
+    # -- keys -------------------------------------------------------------------------------
+    def _acl_key(self, agent: str) -> str:
+        return f"{self.namespace}/acl/{agent}"
+
+    def _alive_key(self, agent: str) -> str:
+        return f"{self.namespace}/alive/{agent}"
+
+    def _signed(self, key: str, payload: bytes) -> bytes:
+        return self.key.sign(key.encode() + b"\0" + payload)
+
+    def _authentic(self, key: str, payload: bytes, attachment: Any) -> bool:
+        tag = attachment.to_bytes() if attachment is not None else None
+        return self.key.verify(key.encode() + b"\0" + payload, tag)
+
+    # -- lifecycle --------------------------------------------------------------------------
+    async def open(self, platform: Platform) -> None:
+        self.platform = platform
+        self._loop = asyncio.get_running_loop()
+        try:
+            self.session = await asyncio.to_thread(zenoh.open, self._config)
+        except zenoh.ZError as error:
+            raise PlatformError(f"platform {platform.name}: cannot open Zenoh: {error}") from None
+        self._presence = self.session.liveliness().declare_subscriber(
+            f"{self.namespace}/alive/*", self._on_presence, history=True
+        )
+
+    async def close(self) -> None:
+        session = self.session
+        if session is None:
+            return
+        self.session = None
+        self._inboxes.clear()
+        self._publishers.clear()
+        await asyncio.to_thread(session.close)
+
+    def _call_in_loop(self, function: Callable[..., Any], *args: Any) -> None:
+        loop = self._loop
+        if loop is None or loop.is_closed():
+            return
+        with contextlib.suppress(RuntimeError):  # the loop closed since the check
+            loop.call_soon_threadsafe(function, *args)
+
+    # -- agents -----------------------------------------------------------------------------
+    def attach(self, agent: AgentId) -> None:
+        session = self._require_session()
+        key = self._acl_key(agent.name)
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            payload = sample.payload.to_bytes()
+            if not self._authentic(key, payload, sample.attachment):
+                self.counters["rejected"] += 1
+                return
+            self._call_in_loop(self._on_message, agent, payload)
+
+        subscriber = session.declare_subscriber(key, on_sample)
+        token = session.liveliness().declare_token(self._alive_key(agent.name))
+        self._inboxes[agent.name] = (subscriber, token)
+
+    def detach(self, agent: AgentId) -> None:
+        entry = self._inboxes.pop(agent.name, None)
+        if entry is not None and self.session is not None:
+            subscriber, token = entry
+            subscriber.undeclare()
+            token.undeclare()
+
+    def _on_message(self, receiver: AgentId, payload: bytes) -> None:
+        platform = self.platform
+        if platform is None:
+            return
+        self.counters["received"] += 1
+        try:
+            message = decode_message(payload)
+        except MalformedMessage as error:
+            platform.reject_malformed(error, receiver)
+            return
+        platform.deliver(message, receiver)
+
+    def send(self, message: AclMessage, receiver: AgentId) -> bool:
+        session = self._require_session()
+        last_message, payload = self._last
+        if last_message is not message:
+            payload = encode_message(message, check=False)
+            self._last = (message, payload)
+        key = self._acl_key(receiver.name)
+        publisher = self._publishers.get(key)
+        if publisher is None:
+            if len(self._publishers) >= _MAX_PUBLISHERS:
+                self._publishers.pop(next(iter(self._publishers))).undeclare()
+            publisher = session.declare_publisher(
+                key, congestion_control=zenoh.CongestionControl.BLOCK, express=True
+            )
+            self._publishers[key] = publisher
+        publisher.put(payload, attachment=self._signed(key, payload))
+        self.counters["sent"] += 1
+        return True
+
+    # -- presence ---------------------------------------------------------------------------
+    def _on_presence(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        name = key.rsplit("/", 1)[-1]
+        if sample.kind == zenoh.SampleKind.PUT:
+            self._call_in_loop(self.remote_agents.add, name)
+            return
+        session = self.session
+        if session is None:
+            return
+        replies: list[Any] = []
+
+        def settle() -> None:
+            if not any(r.ok is not None for r in replies):
+                self._call_in_loop(self._gone, name)
+
+        session.liveliness().get(key, zenoh.handlers.Callback(replies.append, settle), timeout=1.0)
+
+    def _gone(self, name: str) -> None:
+        self.remote_agents.discard(name)
+        if name in self._inboxes:
+            return
+        try:
+            agent = AgentId(name)
+        except InvalidAgentId:
+            return
+        self._agent_gone(agent)
+
+    # -- topics -----------------------------------------------------------------------------
+    def publish(self, topic: str, value: JSONValue) -> None:
+        session = self._require_session()
+        key = f"{self.namespace}/topic/{topic}"
+        payload = json.dumps(value, separators=(",", ":")).encode()
+        publisher = self._publishers.get(key)
+        if publisher is None:
+            check_topic(topic)
+            publisher = session.declare_publisher(
+                key, congestion_control=zenoh.CongestionControl.DROP, express=True
+            )
+            self._publishers[key] = publisher
+        publisher.put(payload, attachment=self._signed(key, payload))
+
+    def subscribe(self, pattern: str, *, maxsize: int = 256) -> TopicSubscription:
+        session = self._require_session()
+        prefix = f"{self.namespace}/topic/"
+        subscription = TopicSubscription(pattern, maxsize, self._unsubscribe)
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            key = str(sample.key_expr)
+            payload = sample.payload.to_bytes()
+            if not self._authentic(key, payload, sample.attachment):
+                self.counters["topic_rejected"] += 1
+                return
+            try:
+                value = json.loads(payload)
+            except ValueError:
+                self.counters["topic_rejected"] += 1
+                return
+            self._call_in_loop(subscription.push, key[len(prefix) :], value)
+
+        self._topic_subscribers[id(subscription)] = session.declare_subscriber(
+            prefix + pattern, on_sample
+        )
+        return subscription
+
+    def _unsubscribe(self, subscription: TopicSubscription) -> None:
+        subscriber = self._topic_subscribers.pop(id(subscription), None)
+        if subscriber is not None and self.session is not None:
+            subscriber.undeclare()
+
+    def _require_session(self) -> zenoh.Session:
+        if self.session is None:
+            raise PlatformError("Zenoh transport is not open (start the platform first)")
+        return self.session
+
+    def stats(self) -> dict[str, int]:
+        return dict(self.counters)
