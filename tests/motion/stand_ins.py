@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import pinocchio as pin
 
 from modbot.model.actuator import (
     ActuatorSpec,
@@ -89,9 +90,21 @@ class FakeCartesianRobot:
     velocity_limit: float = 1.0
     force_limit: float = 483.0
     modules: tuple[_Module, ...] = field(init=False)
+    pinocchio_model: pin.Model = field(init=False)
 
     def __post_init__(self) -> None:
         self.modules = tuple(_Module(f"m{i}", _ModuleType(dgpil32())) for i in range(3))
+        model = pin.Model()
+        model.gravity.linear = np.array([0.0, 0.0, -GRAVITY])
+        parent = 0
+        for axis, mass in zip(
+            (pin.JointModelPZ(), pin.JointModelPX(), pin.JointModelPY()),
+            self.carriage_masses,
+            strict=True,
+        ):
+            parent = model.addJoint(parent, axis, pin.SE3.Identity(), f"joint{parent}")
+            model.appendBodyToJoint(parent, pin.Inertia.FromSphere(mass, 0.05), pin.SE3.Identity())
+        self.pinocchio_model = model
 
     n = 3
 
@@ -136,13 +149,14 @@ class FakeCartesianRobot:
         return self.mass_matrix(q) @ np.asarray(qdd) + gravity
 
 
+# Table 5.1 with P3 and P4 moved so that every spline stays inside the 0–0.3 m strokes.
 TABLE_5_1_VARIANT = np.array(
     [
         [0.12, 0.1, 0.0],
         [0.0942, 0.098, 0.0567],
         [0.1542, 0.1467, 0.193],
-        [0.3, 0.1028, 0.2999],
-        [0.30, 0.30, 0.30],
+        [0.28, 0.1028, 0.28],
+        [0.28, 0.28, 0.28],
     ]
 )
 TABLE_5_1_TIMES = (0.0, 2.5795, 5.3923, 6.8803, 8.0044)

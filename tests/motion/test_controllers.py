@@ -23,6 +23,7 @@ from modbot.motion import (
     SlidingModeController,
     SlidingModeGains,
     make_controller,
+    table_5_2_literal,
 )
 from modbot.motion.controllers import JointController
 
@@ -33,7 +34,30 @@ DT = 1e-3
 
 @pytest.fixture
 def model(actuator: ActuatorSpec) -> PneumaticJointModel:
-    return PneumaticJointModel(actuator, lower=0.0, upper=0.3, inertia=4.0)
+    """A joint whose valve has no overlap: the linear plant below has no dead zone either."""
+    ideal_valve = actuator.valve.model_copy(update={"overlap_fraction": 0.0})
+    return PneumaticJointModel(
+        actuator.model_copy(update={"valve": ideal_valve}), lower=0.0, upper=0.3, inertia=4.0
+    )
+
+
+def test_linear_laws_command_past_the_spool_overlap(actuator: ActuatorSpec) -> None:
+    """A 2 % overlap is 0.1 V of dead zone: small commands are widened past it, continuously."""
+    model = PneumaticJointModel(actuator, lower=0.0, upper=0.3, inertia=4.0)
+    pva = PvaController(model, PvaGains(kp=100.0, kv=0.0, ka=0.0))
+    pva.reset(0.1)
+    overlap_v = 0.02 * 5.0
+
+    def command(error: float) -> float:
+        pva.reset(0.1)
+        return pva.step(JointReference(0.1 + error), measurement(0.1), DT) - 5.0
+
+    assert command(0.001) == pytest.approx(0.1 + overlap_v)  # 0.1 V asked, 0.2 V given
+    assert command(-0.001) == pytest.approx(-0.1 - overlap_v)
+    assert command(0.0) == 0.0
+    small = [command(e) for e in np.linspace(-2e-4, 2e-4, 41)]
+    assert np.all(np.diff(small) > 0)  # monotonic and continuous through zero
+    assert max(np.abs(np.diff(small))) < 0.02
 
 
 def run(
@@ -148,8 +172,9 @@ def test_pid_derivative_is_filtered_first_order(model: PneumaticJointModel) -> N
     np.testing.assert_allclose(outputs, expected, rtol=1e-9)
 
 
-def test_the_force_loop_inverts_the_chamber_equations(model: PneumaticJointModel) -> None:
+def test_the_force_loop_inverts_the_chamber_equations(actuator: ActuatorSpec) -> None:
     """Whatever force rate is asked, the chosen opening gives it (checked independently)."""
+    model = PneumaticJointModel(actuator, lower=0.0, upper=0.3, inertia=4.0)
     a = model.actuator
     atm = 101_325.0
     rt = 287.05 * 293.15
@@ -201,8 +226,8 @@ def test_computed_torque_outer_loop_is_slotine_li(model: PneumaticJointModel) ->
 
 
 def test_friction_compensation_pushes_against_a_resting_error(model: PneumaticJointModel) -> None:
-    ct = make_controller("ct", model, joint=0)
-    assert isinstance(ct, ComputedTorqueController)
+    gains = ComputedTorqueGains(kd=80.0, lam=20.0, ka=20.0, friction_smoothing=0.002)
+    ct = ComputedTorqueController(model, gains)
     ct.reset(0.1 + 0.001)
     ct.step(JointReference(0.1, force_ff=0.0, inertia=4.0), JointMeasurement(0.101, 0, 0, 0), DT)
     # q̇r = −λ·q̃ = −20 mm/s ≫ the 2 mm/s smoothing: the Coulomb level, against the error.
@@ -211,6 +236,34 @@ def test_friction_compensation_pushes_against_a_resting_error(model: PneumaticJo
     ) * math.exp(-((0.02 / model.actuator.friction.stribeck_velocity) ** 2))
     expected = -80.0 * 20.0 * 0.001 - coulomb * math.tanh(10.0) - 60.0 * 0.02
     assert ct.last_force_demand == pytest.approx(expected, rel=1e-6)
+
+
+def test_adaptation_learns_an_undeclared_constant_force(model: PneumaticJointModel) -> None:
+    """â̇ = −Γ·s: held 1 mm too low (s = λ·q̃ < 0), the load estimate rises at Γ·λ·1 mm."""
+    gains = ComputedTorqueGains(kd=80.0, lam=20.0, ka=20.0, adapt_load=1000.0)
+    ct = ComputedTorqueController(model, gains)
+    ct.reset(0.099)
+    reference = JointReference(0.1, inertia=4.0)
+    for _ in range(100):
+        ct.step(reference, JointMeasurement(0.099, 2e5, 2e5, 0.0), DT)
+    assert ct.load_estimate == pytest.approx(1000.0 * 20.0 * 0.001 * 100 * DT, rel=1e-6)
+    # Projection: it never exceeds the actuator's own force, however long the stall.
+    ct.set_gains({**gains.as_dict(), "adapt_load": 1e9})
+    for _ in range(100):
+        ct.step(reference, JointMeasurement(0.099, 2e5, 2e5, 0.0), DT)
+    assert ct.load_estimate == pytest.approx(model.actuator.nominal_force)
+
+
+def test_default_computed_torque_gains_are_table_5_2_read_as_rates(
+    model: PneumaticJointModel,
+) -> None:
+    for joint, lam in enumerate((20.0, 20.0, 30.0)):
+        gains = make_controller("ct", model, joint=joint).gains
+        assert isinstance(gains, ComputedTorqueGains)
+        assert gains.kd == pytest.approx(80.0 * model.inertia)
+        assert gains.lam == lam
+        literal = table_5_2_literal(joint)
+        assert (literal.kd, literal.lam, literal.ka) == (80.0, lam, (20.0, 40.0, 60.0)[joint])
 
 
 @pytest.mark.parametrize("kind", ["pid", "pva", "smc", "ct"])

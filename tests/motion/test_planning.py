@@ -20,6 +20,7 @@ from modbot.motion import (
 from .stand_ins import TABLE_5_1_TIMES, TABLE_5_1_VARIANT, FakeCartesianRobot
 
 TABLE_5_1 = TABLE_5_1_VARIANT.copy()
+TABLE_5_1[3] = (0.3, 0.1028, 0.2999)
 TABLE_5_1[4] = (0.32, 0.32, 0.32)
 
 
@@ -204,3 +205,22 @@ def test_a_bad_trajectory_message_names_the_field(
     message = {**plan.joints[0].to_dict(), **change}
     with pytest.raises(TrajectoryError, match=expected):
         JointTrajectory.from_dict(message)
+
+
+def test_a_spline_overshooting_a_stroke_end_between_points_is_refused(
+    robot: FakeCartesianRobot,
+) -> None:
+    # The variant that only moves P4 to (0.30, 0.30, 0.30): P3 already has x = 0.3 (the end
+    # of joint 1's stroke) and the spline through it and P4 overshoots the stop.
+    points = TABLE_5_1_VARIANT.copy()
+    points[3] = (0.3, 0.1028, 0.2999)
+    points[4] = (0.30, 0.30, 0.30)
+    reference = CubicSpline(TABLE_5_1_TIMES, points[:, [2, 0, 1]], axis=0, bc_type="natural")
+    peak = np.max(reference(np.linspace(0.0, TABLE_5_1_TIMES[-1], 200_001)), axis=0)
+    worst = int(np.argmax(peak))
+    with pytest.raises(LimitViolationError) as caught:
+        plan_trajectory(robot, points, times=TABLE_5_1_TIMES, spline="natural", rescale=True)
+    message = str(caught.value)
+    assert f"joint {worst} (module 'm{worst}') leaves its travel" in message
+    assert f"reaches {peak[worst]:.4f}" in message
+    assert f"{peak[worst] - 0.3:.4f} beyond its limit 0.3" in message

@@ -17,6 +17,7 @@ from modbot.motion.controllers import (
     SlidingModeController,
     default_gains,
     make_controller,
+    table_5_2_literal,
 )
 from modbot.motion.errors import (
     GainsError,
@@ -89,6 +90,7 @@ __all__ = [
     "parse_gains",
     "plan_trajectory",
     "simulate_plan",
+    "table_5_2_literal",
     "updated_gains",
     "validate_key_points",
 ]

@@ -101,6 +101,9 @@ class ComputedTorqueGains(Gains):
     on s = 0, ka (1/s) is the force loop's bandwidth: d(f − fd)/dt = −ka·(f − fd).
     `friction_compensation` scales the model friction added to the force (0 turns it off);
     `friction_smoothing` (m/s) is the velocity over which its sign changes.
+    The `adapt_*` rates are Slotine–Li adaptation gains Γ for what the module's model may
+    have wrong: a constant force (an unknown payload's weight), the friction level and the
+    moving inertia; â̇ = −Γ·Y·s. Zero (the default) turns adaptation off.
     """
 
     kind: ClassVar[ControllerKind] = "ct"
@@ -109,6 +112,9 @@ class ComputedTorqueGains(Gains):
     ka: float = Field(gt=0, description="1/s")
     friction_compensation: float = Field(default=1.0, ge=0, le=2)
     friction_smoothing: float = Field(default=0.002, gt=0, description="m/s")
+    adapt_load: float = Field(default=0.0, ge=0, description="N/m: Γ of a constant force")
+    adapt_friction: float = Field(default=0.0, ge=0, description="N/m: Γ of the friction level")
+    adapt_inertia: float = Field(default=0.0, ge=0, description="kg·s/m²: Γ of the inertia")
 
 
 GAIN_TYPES: dict[ControllerKind, type[Gains]] = {

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
+import pinocchio as pin
 from scipy.interpolate import CubicSpline
 
 from modbot.motion.errors import (
@@ -219,6 +220,42 @@ def _peak_speed(spline: CubicSpline) -> tuple[np.ndarray, np.ndarray]:
     return best, when
 
 
+def _check_travel(robot: RobotLike, spline: CubicSpline) -> None:
+    """Refuse a spline that leaves a joint's travel between key points (exact extrema).
+
+    Key points inside the workspace do not make the path inside it: a cubic through a point
+    at (or near) the end of a stroke overshoots it. Stretching time does not change the
+    shape, so this is an error to fix in the key points, never a reason to rescale.
+    """
+    c = spline.c  # (4, segments, joints)
+    x = spline.x
+    h = np.diff(x)[:, None] * np.ones(c.shape[2])
+    a, b, d = 3.0 * c[0], 2.0 * c[1], c[2]  # q̇ = a·τ² + b·τ + d
+    discriminant = b * b - 4.0 * a * d
+    root = np.sqrt(np.maximum(discriminant, 0.0))
+    candidates = [np.zeros_like(h), h]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for sign in (-1.0, 1.0):
+            tau = np.where(a != 0.0, (-b + sign * root) / (2.0 * a), -d / b)
+            candidates.append(np.where(np.isfinite(tau), np.clip(tau, 0.0, h), 0.0))
+    limits = np.asarray(robot.joint_limits, dtype=float)
+    for tau in candidates:
+        value = ((c[0] * tau + c[1]) * tau + c[2]) * tau + c[3]
+        below = limits[:, 0] - value
+        above = value - limits[:, 1]
+        excess = np.maximum(below, above)
+        segment, joint = np.unravel_index(int(np.argmax(excess)), excess.shape)
+        if excess[segment, joint] > 1e-12:
+            limit = limits[joint, 0] if below[segment, joint] > 0 else limits[joint, 1]
+            raise LimitViolationError(
+                f"the spline of joint {joint} (module {robot.modules[joint].id!r}) leaves its "
+                f"travel between key points {segment} and {segment + 1}: it reaches "
+                f"{value[segment, joint]:.4f} at t = {x[segment] + tau[segment, joint]:.4g} s, "
+                f"{excess[segment, joint]:.4f} beyond its limit {limit:.4g} — move the key "
+                "points near that limit away from it (stretching time does not help)"
+            )
+
+
 @dataclass(frozen=True)
 class _Dynamics:
     time: np.ndarray
@@ -234,15 +271,18 @@ def _dynamics_along(robot: RobotLike, spline: CubicSpline, step_s: float) -> _Dy
     q, qd, qdd = spline(grid), spline(grid, 1), spline(grid, 2)
     force = np.empty_like(q)
     inertia = np.empty_like(q)
+    model = robot.pinocchio_model
+    data = model.createData()
     for i in range(grid.size):
-        force[i] = robot.inverse_dynamics(q[i], qd[i], qdd[i])
-        inertia[i] = np.diagonal(robot.mass_matrix(q[i]))
+        force[i] = pin.rnea(model, data, q[i], qd[i], qdd[i])
+        inertia[i] = np.diagonal(pin.crba(model, data, q[i]))
     return _Dynamics(grid, q, force, inertia, _gravity(robot, q[[0, -1]]))
 
 
 def _gravity(robot: RobotLike, q: np.ndarray) -> np.ndarray:
-    zeros = np.zeros(q.shape[1])
-    return np.array([robot.inverse_dynamics(qi, zeros, zeros) for qi in q])
+    model = robot.pinocchio_model
+    data = model.createData()
+    return np.array([pin.computeGeneralizedGravity(model, data, qi) for qi in q])
 
 
 def _required_scale(
@@ -308,9 +348,10 @@ def plan_trajectory(
     either `times` (one per point) or `durations` (one per segment). `spline="natural"` is the
     seed's choice (zero second derivative at the ends, which leaves a non-zero start and end
     velocity); `"clamped"` starts and ends at rest. A point outside the workspace raises
-    `PointsOutsideWorkspaceError` listing every such point; a spline that asks a module for
-    more speed or force than it has raises `LimitViolationError`, unless `rescale=True`, in
-    which case time is stretched just enough (see `TrajectoryPlan.time_scale`).
+    `PointsOutsideWorkspaceError` listing every such point; a spline that leaves a joint's
+    travel between points raises `LimitViolationError`; so does one that asks a module for
+    more speed or force than it has, unless `rescale=True`, in which case time is stretched
+    just enough (see `TrajectoryPlan.time_scale`).
     """
     if spline not in SPLINE_KINDS:
         raise TrajectoryError(f"spline must be one of {SPLINE_KINDS}, got {spline!r}")
@@ -324,6 +365,7 @@ def plan_trajectory(
         raise PointsOutsideWorkspaceError(rejected)
     joint_points = _joint_points(robot, key_points, space)
 
+    _check_travel(robot, CubicSpline(knots, joint_points, axis=0, bc_type=spline))
     scale = 1.0
     for _attempt in range(3):
         scaled_knots = knots[0] + (knots - knots[0]) * scale

@@ -23,6 +23,8 @@ GAS_CONSTANT_AIR = 287.05  # J/(kg·K)
 SUPPLY_TEMPERATURE_K = 293.15
 # ISO 6358 reference density (ANR: 20 °C, 100 kPa) that scales the sonic conductance C.
 REFERENCE_DENSITY = 1.185  # kg/m³
+# Spool opening over which the overlap compensation ramps through zero (0.02 V of 5 V).
+OVERLAP_RAMP_OPENING = 0.004
 
 
 def iso6358_flow_factor(pressure_ratio: float, critical_ratio: float) -> float:
@@ -177,9 +179,13 @@ class PneumaticJointModel:
         opening = needed / gain if gain > 0.0 else math.copysign(1.0, needed)
         opening = max(-1.0, min(1.0, opening))
         overlap = valve.overlap_fraction
-        spool = math.copysign(overlap + abs(opening) * (1.0 - overlap), opening)
-        if opening == 0.0:
-            spool = 0.0
+        # Past the overlap (nothing flows inside it), with a short linear ramp through zero so
+        # that the command stays continuous.
+        if abs(opening) >= OVERLAP_RAMP_OPENING:
+            spool = math.copysign(overlap + abs(opening) * (1.0 - overlap), opening)
+        else:
+            edge = overlap + OVERLAP_RAMP_OPENING * (1.0 - overlap)
+            spool = opening * edge / OVERLAP_RAMP_OPENING
         span = (
             valve.command_max_v - valve.command_centre_v
             if spool >= 0

@@ -1,7 +1,10 @@
 """The part of the robot model that planning and control use, stated as a protocol.
 
 `modbot.model`'s robot satisfies it; so can a small stand-in in a test. Keeping the surface
-this narrow is what lets the motion layer be tested and reasoned about on its own.
+this narrow is what lets the motion layer be tested and reasoned about on its own. The
+dynamics are taken from the robot's pinocchio model directly rather than through the robot's
+per-call methods: the planner samples them hundreds of times per plan, and the raw calls on
+one reused `Data` cost about a tenth as much.
 """
 
 from __future__ import annotations
@@ -54,10 +57,10 @@ class RobotLike(Protocol):
     @property
     def force_limits(self) -> np.ndarray: ...
 
+    @property
+    def pinocchio_model(self) -> Any:
+        """The rigid-body model (pinocchio `Model`) the planner samples the dynamics with."""
+
     def contains(self, point: np.ndarray) -> ContainmentLike: ...
 
     def ik(self, target: np.ndarray, q0: np.ndarray | None = None) -> IKResultLike: ...
-
-    def mass_matrix(self, q: np.ndarray) -> np.ndarray: ...
-
-    def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray: ...

@@ -6,6 +6,7 @@ from modbot.motion.controllers.defaults import (
     TABLE_5_2,
     default_gains,
     make_controller,
+    table_5_2_literal,
 )
 from modbot.motion.controllers.pid import PidController
 from modbot.motion.controllers.pva import PvaController
@@ -20,4 +21,5 @@ __all__ = [
     "SlidingModeController",
     "default_gains",
     "make_controller",
+    "table_5_2_literal",
 ]

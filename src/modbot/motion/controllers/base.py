@@ -19,6 +19,9 @@ from modbot.motion.gains import ControllerKind, Gains, parse_gains
 from modbot.motion.pneumatics import PneumaticJointModel
 from modbot.motion.signals import JointEstimate, JointMeasurement, JointReference
 
+# Volts over which the overlap compensation ramps through zero (as in the force loop).
+_OVERLAP_RAMP_V = 0.02
+
 
 class JointController(ABC):
     """One joint's position controller: `step(reference, measurement, dt) -> valve volts`."""
@@ -36,6 +39,7 @@ class JointController(ABC):
         self._centre = valve.command_centre_v
         self._low = valve.command_min_v
         self._high = valve.command_max_v
+        self._overlap_v = valve.overlap_fraction * (valve.command_max_v - valve.command_centre_v)
         resolution = model.actuator.sensors.position_resolution
         self.estimator = estimator or StateEstimator(position_noise=resolution / math.sqrt(12))
         self._gains: Gains
@@ -71,6 +75,21 @@ class JointController(ABC):
         command = min(max(command, self._low), self._high)
         self.last_command = command
         return command
+
+    def _past_overlap(self, offset: float) -> float:
+        """Volts from centre, widened by the spool overlap so that a small command still flows.
+
+        The spool passes no air until it has travelled past its overlap (2 % of its stroke,
+        0.1 V, for an MPYE): a linear law's small corrections would vanish in that dead zone and
+        the joint would stall short of its target. The dead zone's inverse is applied, with a
+        linear ramp over ±`_OVERLAP_RAMP_V` so that the command stays continuous through zero.
+        """
+        overlap = self._overlap_v
+        if offset >= _OVERLAP_RAMP_V:
+            return offset + overlap
+        if offset <= -_OVERLAP_RAMP_V:
+            return offset - overlap
+        return offset * (1.0 + overlap / _OVERLAP_RAMP_V)
 
     def _saturate_offset(self, offset: float) -> tuple[float, bool]:
         """Volts from centre clipped to the valve's range, and whether it had to be."""

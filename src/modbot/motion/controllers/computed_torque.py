@@ -8,11 +8,19 @@ exact, for others it neglects the cross terms of the error (the feed-forward sta
 F̂ is the catalogue friction evaluated at q̇r: during motion it cancels friction along the
 path, at rest (q̇r = −λ·q̃) it pushes against the remaining position error.
 
+What the model gets wrong (a payload nobody declared, more friction than the catalogue says)
+is learnt the Slotine–Li way when the `adapt_*` gains are non-zero: τd gains Y·â with
+regressor Y = [1, tanh(q̇r/ε), q̈r] (a constant force, a friction-level correction, an inertia
+correction) and â̇ = −Γ·Y·s, which keeps V = ½·H·s² + ½·ãᵀΓ⁻¹ã non-increasing. The estimates
+are held inside physical bounds (projection), so a long stall cannot wind them up.
+
 Inner loop: the actuator force f = A·(pa − pb) is measured by the two pressure sensors, and
 the valve is set so that d(f − τd)/dt = −Ka·(f − τd), by inverting the chamber model.
 """
 
 from __future__ import annotations
+
+import math
 
 from modbot.motion.controllers.base import JointController
 from modbot.motion.gains import ComputedTorqueGains, Gains
@@ -29,9 +37,20 @@ class ComputedTorqueController(JointController):
         self._ka = gains.ka
         self._friction_gain = gains.friction_compensation
         self._friction_smoothing = gains.friction_smoothing
+        self._adapt_load = gains.adapt_load
+        self._adapt_friction = gains.adapt_friction
+        self._adapt_inertia = gains.adapt_inertia
+        model = self.model
+        # Projection bounds: what a module can physically be wrong about.
+        self._load_bound = model.actuator.nominal_force
+        self._friction_bound = max(model.actuator.friction.static, 1.0)
+        self._inertia_bound = model.inertia
 
     def _reset_law(self, position: float) -> None:
         self.last_force_demand = 0.0
+        self.load_estimate = 0.0
+        self.friction_estimate = 0.0
+        self.inertia_estimate = 0.0
 
     def _command(
         self,
@@ -48,19 +67,25 @@ class ComputedTorqueController(JointController):
         error_rate = estimate.velocity - reference.velocity
         error_acceleration = estimate.acceleration - reference.acceleration
         reference_velocity = reference.velocity - lam * error
+        reference_acceleration = reference.acceleration - lam * error_rate
         sliding = error_rate + lam * error
+        friction_sign = math.tanh(reference_velocity / self._friction_smoothing)
         demand = (
             reference.force_ff
             - inertia * lam * error_rate
             - kd * sliding
             + self._friction_gain * model.friction(reference_velocity, self._friction_smoothing)
+            + self.load_estimate
+            + self.friction_estimate * friction_sign
+            + self.inertia_estimate * reference_acceleration
         )
         # dτd/dt along the motion: the feed-forward's rate plus the feedback terms' rates.
         demand_rate = (
-            inertia * reference.jerk
-            - inertia * lam * error_acceleration
+            (inertia + self.inertia_estimate) * reference.jerk
+            - (inertia + self.inertia_estimate) * lam * error_acceleration
             - kd * (error_acceleration + lam * error_rate)
         )
+        self._adapt(sliding, friction_sign, reference_acceleration, dt)
         force = model.area * (measurement.pressure_a - measurement.pressure_b)
         self.last_force_demand = demand
         return model.valve_command(
@@ -70,3 +95,21 @@ class ComputedTorqueController(JointController):
             measurement.pressure_a,
             measurement.pressure_b,
         )
+
+    def _adapt(
+        self, sliding: float, friction_sign: float, reference_acceleration: float, dt: float
+    ) -> None:
+        """â ← â − Γ·Y·s·dt, projected onto the physical bounds."""
+        step = sliding * dt
+        if self._adapt_load:
+            bound = self._load_bound
+            value = self.load_estimate - self._adapt_load * step
+            self.load_estimate = min(max(value, -bound), bound)
+        if self._adapt_friction:
+            bound = self._friction_bound
+            value = self.friction_estimate - self._adapt_friction * friction_sign * step
+            self.friction_estimate = min(max(value, -bound), bound)
+        if self._adapt_inertia:
+            bound = self._inertia_bound
+            value = self.inertia_estimate - self._adapt_inertia * reference_acceleration * step
+            self.inertia_estimate = min(max(value, -0.5 * bound), bound)

@@ -1,8 +1,25 @@
 """Default gains for each law, derived from the joint's own model, and a controller factory.
 
-Only the computed-torque gains come from the seed (Table 5.2, taken from Sarmanho 2014); the
+The computed-torque gains start from the seed's Table 5.2 (taken from Sarmanho 2014); the
 others are designed here from the third-order model of the joint, so they follow the
 module's actuator and load instead of being numbers tuned for one machine.
+
+How Table 5.2 is read. The seed gives KD = 80, λ = 20, 20, 30, Ka = 20, 40, 60 without units.
+λ (1/s) and Ka (1/s) are rates whatever the machine. KD multiplies s (m/s) to give a force,
+and the error dynamics on s are H·ṡ = −KD·s: taken as 80 N·s/m, s would decay at
+80/8.5 ≈ 9 1/s on our z joint (8.5 kg moving) — slower than λ, the opposite of the design
+intent, and the joint would be 1.6 kN/m soft (5 mm of error against 8 N of unmodelled force,
+measured: RMS 5.3 mm). Read as a rate, KD_i = 80 1/s × H_ii, s decays at 80 1/s, four times
+faster than q̃ on the surface, on every joint whatever its mass. The inner force loop must be
+faster still than that outer loop (time-scale separation of a cascade): Ka = 3 × 80 = 240 1/s
+rather than 20–60 1/s (the valve's 1.6 ms spool lag allows it). `table_5_2_literal` keeps the
+unscaled numbers so the difference can be measured.
+
+Two additions the seed does not have, both needed to meet 0.1 mm against a model mismatch:
+Slotine–Li adaptation of a constant force and of the friction level (Γ = 50 1/s × KD, an
+integral time of 20 ms), and a friction-compensation smoothing ε chosen so that its
+stiffness near rest, F_c·λ/ε, keeps the joint's "friction mode" at 200 rad/s — below the force
+loop's bandwidth (a light joint with ε = 2 mm/s hunts at ±0.7 mm).
 """
 
 from __future__ import annotations
@@ -34,12 +51,26 @@ TABLE_5_2: dict[str, tuple[float, float, float]] = {
     "ka": (20.0, 40.0, 60.0),
 }
 
+# Table 5.2 read as rates (see the module docstring), 1/s.
+KD_RATE = 80.0
+FORCE_LOOP_RATE = 3.0 * KD_RATE
+ADAPTATION_RATE = 50.0
+FRICTION_MODE_RAD_S = 200.0
+
 _CONTROLLERS: dict[str, type[JointController]] = {
     "pid": PidController,
     "pva": PvaController,
     "smc": SlidingModeController,
     "ct": ComputedTorqueController,
 }
+
+
+def table_5_2_literal(joint: int) -> ComputedTorqueGains:
+    """Table 5.2 as printed (KD taken as N·s/m), no adaptation: the seed's gains unscaled."""
+    column = min(joint, len(TABLE_5_2["kd"]) - 1)
+    return ComputedTorqueGains(
+        kd=TABLE_5_2["kd"][column], lam=TABLE_5_2["lam"][column], ka=TABLE_5_2["ka"][column]
+    )
 
 
 def default_gains(kind: str, model: PneumaticJointModel, joint: int) -> Gains:
@@ -62,9 +93,18 @@ def default_gains(kind: str, model: PneumaticJointModel, joint: int) -> Gains:
         phi = 2.0
         return SlidingModeGains(c1=w * w, c2=2.0 * w, c3=1.0, eta=phi / 0.005, phi=phi)
     if kind == "ct":
-        column = min(joint, len(TABLE_5_2["kd"]) - 1)
+        literal = table_5_2_literal(joint)
+        kd = KD_RATE * model.inertia
+        friction = model.actuator.friction.coulomb
         return ComputedTorqueGains(
-            kd=TABLE_5_2["kd"][column], lam=TABLE_5_2["lam"][column], ka=TABLE_5_2["ka"][column]
+            kd=kd,
+            lam=literal.lam,
+            ka=FORCE_LOOP_RATE,
+            friction_smoothing=max(
+                friction * literal.lam / (model.inertia * FRICTION_MODE_RAD_S**2), 1e-4
+            ),
+            adapt_load=ADAPTATION_RATE * kd,
+            adapt_friction=ADAPTATION_RATE * kd,
         )
     raise GainsError(f"unknown controller {kind!r}: expected one of {list(CONTROLLER_KINDS)}")
 

@@ -46,7 +46,7 @@ class PidController(JointController):
         integral = self._integral_v + self._ki * error * dt
         limit = self._integral_limit
         integral = min(max(integral, -limit), limit)
-        offset, saturated = self._saturate_offset(proportional + integral)
+        offset, saturated = self._saturate_offset(self._past_overlap(proportional + integral))
         # Anti-windup: only integrate when doing so does not push further into saturation.
         if not saturated or (integral - self._integral_v) * offset < 0.0:
             self._integral_v = integral

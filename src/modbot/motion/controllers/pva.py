@@ -38,10 +38,10 @@ class PvaController(JointController):
         feed_forward = (
             reference.jerk + self._a2 * reference.acceleration + self._a1 * reference.velocity
         ) * self._inverse_b0
-        return (
-            self._centre
-            + feed_forward
+        offset = (
+            feed_forward
             + self._kp * (reference.position - estimate.position)
             + self._kv * (reference.velocity - estimate.velocity)
             + self._ka * (reference.acceleration - estimate.acceleration)
         )
+        return self._centre + self._past_overlap(offset)

@@ -56,4 +56,4 @@ class SlidingModeController(JointController):
             * self._inverse_b0
             / c3
         )
-        return self._centre + offset
+        return self._centre + self._past_overlap(offset)
