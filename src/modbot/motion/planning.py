@@ -244,7 +244,7 @@ def _check_travel(robot: RobotLike, spline: CubicSpline) -> None:
         below = limits[:, 0] - value
         above = value - limits[:, 1]
         excess = np.maximum(below, above)
-        segment, joint = np.unravel_index(int(np.argmax(excess)), excess.shape)
+        segment, joint = (int(i) for i in np.unravel_index(int(np.argmax(excess)), excess.shape))
         if excess[segment, joint] > 1e-12:
             limit = limits[joint, 0] if below[segment, joint] > 0 else limits[joint, 1]
             raise LimitViolationError(
