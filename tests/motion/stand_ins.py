@@ -107,6 +107,7 @@ class FakeCartesianRobot:
         self.pinocchio_model = model
 
     n = 3
+    joint_types = ("P", "P", "P")
 
     @property
     def joint_limits(self) -> np.ndarray:

@@ -111,7 +111,7 @@ def test_too_fast_a_trajectory_fails_naming_the_joint_and_the_factor(
         plan_trajectory(robot, points, times=[0.0, 0.2], spline="clamped")
     message = str(caught.value)
     # Rest to rest over 0.2 s a cubic peaks at 1.5·0.3/0.2 = 2.25 m/s, 2.25× the 1 m/s limit.
-    assert "joint 1 (module 'm1') reaches speed 2.25" in message
+    assert "joint 2 (module 'm1') reaches speed 2.25" in message
     assert "factor ≥" in message
 
 
@@ -126,7 +126,7 @@ def test_rescaling_stretches_time_just_enough(robot: FakeCartesianRobot) -> None
 def test_force_limit_bounds_acceleration_including_gravity(robot: FakeCartesianRobot) -> None:
     weak = FakeCartesianRobot(force_limit=120.0)  # lifting 7.5 kg takes 73.6 N of it
     points = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.05]]  # joint 0 (z) lifts 5 cm
-    with pytest.raises(LimitViolationError, match=r"joint 0 .* needs force"):
+    with pytest.raises(LimitViolationError, match=r"joint 1 .* needs force"):
         plan_trajectory(weak, points, times=[0.0, 0.15], spline="clamped")
     plan = plan_trajectory(weak, points, times=[0.0, 0.15], spline="clamped", rescale=True)
     assert plan.peak_force[0] <= 120.0 + 1e-6
@@ -221,6 +221,6 @@ def test_a_spline_overshooting_a_stroke_end_between_points_is_refused(
     with pytest.raises(LimitViolationError) as caught:
         plan_trajectory(robot, points, times=TABLE_5_1_TIMES, spline="natural", rescale=True)
     message = str(caught.value)
-    assert f"joint {worst} (module 'm{worst}') leaves its travel" in message
+    assert f"joint {worst + 1} (module 'm{worst}') leaves its travel" in message
     assert f"reaches {peak[worst]:.4f}" in message
     assert f"{peak[worst] - 0.3:.4f} beyond its limit 0.3" in message

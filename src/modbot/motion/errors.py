@@ -24,7 +24,8 @@ class RejectedPoint:
     """A key point outside the workspace: which point, which joint, and by how much.
 
     `excess` is in the joint's unit (metres for a linear module, radians for a rotary one):
-    how far beyond its nearest limit the joint would have to go to reach the point.
+    how far beyond its nearest limit the joint would have to go to reach the point. `joint`
+    is the 0-based index; messages count joints from 1, as the robot model's do.
     """
 
     index: int
@@ -38,7 +39,7 @@ class RejectedPoint:
     def describe(self) -> str:
         coordinates = ", ".join(f"{c:g}" for c in self.point)
         return (
-            f"point {self.index} ({coordinates}) needs joint {self.joint} "
+            f"point {self.index} ({coordinates}) needs joint {self.joint + 1} "
             f"(module {self.module_id!r}) at {self.value:.4f}, beyond its limit "
             f"{self.limit:.4f} by {self.excess:.4f}"
         )

@@ -62,6 +62,7 @@ class TrajectoryPlan:
     time_scale: float
     peak_velocity: np.ndarray
     peak_force: np.ndarray
+    rotary: tuple[bool, ...]
     _spline: CubicSpline = field(repr=False, compare=False)
 
     @property
@@ -248,7 +249,7 @@ def _check_travel(robot: RobotLike, spline: CubicSpline) -> None:
         if excess[segment, joint] > 1e-12:
             limit = limits[joint, 0] if below[segment, joint] > 0 else limits[joint, 1]
             raise LimitViolationError(
-                f"the spline of joint {joint} (module {robot.modules[joint].id!r}) leaves its "
+                f"the spline of joint {joint + 1} (module {robot.modules[joint].id!r}) leaves its "
                 f"travel between key points {segment} and {segment + 1}: it reaches "
                 f"{value[segment, joint]:.4f} at t = {x[segment] + tau[segment, joint]:.4g} s, "
                 f"{excess[segment, joint]:.4f} beyond its limit {limit:.4g} — move the key "
@@ -301,7 +302,7 @@ def _required_scale(
     for j in range(robot.n):
         if peak_speed[j] > v_max[j]:
             problems.append(
-                f"joint {j} (module {modules[j].id!r}) reaches speed {peak_speed[j]:.4g}, "
+                f"joint {j + 1} (module {modules[j].id!r}) reaches speed {peak_speed[j]:.4g}, "
                 f"above its limit {v_max[j]:.4g}"
             )
             scale = max(scale, peak_speed[j] / v_max[j])
@@ -315,7 +316,7 @@ def _required_scale(
         worst = int(np.argmax(force))
         inertia = dynamics.inertia[worst, j]
         problems.append(
-            f"joint {j} (module {modules[j].id!r}) needs force {force[worst]:.4g} at "
+            f"joint {j + 1} (module {modules[j].id!r}) needs force {force[worst]:.4g} at "
             f"t = {dynamics.time[worst]:.4g} s (acceleration "
             f"{abs(force[worst] - gravity[worst, j]) / inertia:.4g} per s²), "
             f"above its limit {f_max[j]:.4g}"
@@ -323,7 +324,7 @@ def _required_scale(
         headroom = f_max[j] - np.abs(gravity[:, j])
         if np.any(headroom <= 0):
             raise LimitViolationError(
-                f"joint {j} (module {modules[j].id!r}) cannot even hold the robot against "
+                f"joint {j + 1} (module {modules[j].id!r}) cannot even hold the robot against "
                 f"gravity: it needs {np.max(np.abs(gravity[:, j])):.4g}, "
                 f"its limit is {f_max[j]:.4g}"
             )
@@ -412,5 +413,6 @@ def plan_trajectory(
         time_scale=scale,
         peak_velocity=peak_speed,
         peak_force=np.max(np.abs(dynamics.force), axis=0),
+        rotary=tuple(kind == "R" for kind in robot.joint_types),
         _spline=fitted,
     )

@@ -49,6 +49,10 @@ class RobotLike(Protocol):
     def modules(self) -> Sequence[ModuleLike]: ...
 
     @property
+    def joint_types(self) -> Sequence[str]:
+        """'P' (prismatic, metres) or 'R' (revolute, radians) per joint."""
+
+    @property
     def joint_limits(self) -> np.ndarray: ...
 
     @property
@@ -64,3 +68,5 @@ class RobotLike(Protocol):
     def contains(self, point: np.ndarray) -> ContainmentLike: ...
 
     def ik(self, target: np.ndarray, q0: np.ndarray | None = None) -> IKResultLike: ...
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray: ...

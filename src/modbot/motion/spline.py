@@ -154,7 +154,7 @@ class JointTrajectory:
     hold_force: tuple[float, float]
 
     def __post_init__(self) -> None:
-        where = f"trajectory of joint {self.joint} (module {self.module_id!r})"
+        where = f"trajectory of joint {self.joint + 1} (module {self.module_id!r})"
         if len(self.knots) < 2 or len(self.coefficients) != len(self.knots) - 1:
             raise TrajectoryError(
                 f"{where}: {len(self.knots)} knots need {len(self.knots) - 1} segments, "
