@@ -12,21 +12,25 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
 from modbot.errors import ModbotError
-from modbot.model import kernels
-from modbot.model.closed_form import Candidates, ClosedFormSolver
+from modbot.model import closed_form, kernels
+from modbot.model.closed_form import ClosedFormSolver
 from modbot.model.errors import UnreachableError
 from modbot.model.transforms import Matrix, rotation_angle
 
 METHODS = ("auto", "closed_form", "newton", "dls")
 
 
-@dataclass(frozen=True)
-class IKResult:
-    """A joint vector and how well it reaches the target (errors in m and rad)."""
+class IKResult(NamedTuple):
+    """A joint vector and how well it reaches the target (errors in m and rad).
+
+    A named tuple rather than a dataclass: it is built on every IK call, and closed-form
+    solutions take a few microseconds in all.
+    """
 
     q: Matrix
     converged: bool
@@ -88,11 +92,7 @@ class ChainKinematics:
     module_ids: tuple[str, ...]
     solver: ClosedFormSolver | None
     restarts: Matrix  # (k, n) fixed restart configurations, spread over the joint ranges
-
-    @property
-    def middle(self) -> Matrix:
-        """The default first start: the middle of every joint range."""
-        return 0.5 * (self.lower + self.upper)
+    middle: Matrix  # the default first start: the middle of every joint range
 
     def fk(self, q: Matrix) -> Matrix:
         result: Matrix = kernels.forward(self.placements, self.kinds, self.tool, q)
@@ -141,26 +141,6 @@ def _fit_revolute(chain: ChainKinematics, q: Matrix) -> Matrix:
     return fitted
 
 
-def _excess(chain: ChainKinematics, q: Matrix) -> float:
-    return float(np.sum(np.maximum(chain.lower - q, 0.0) + np.maximum(q - chain.upper, 0.0)))
-
-
-def pick_closed_form(
-    chain: ChainKinematics, candidates: Candidates, q0: Matrix | None
-) -> tuple[Matrix | None, Matrix | None]:
-    """(solution within limits closest to q0 or None, least-violating candidate or None)."""
-    fitted = [_fit_revolute(chain, c) for c in candidates.solutions]
-    inside = [c for c in fitted if _excess(chain, c) <= 1e-12]
-    if inside:
-        if q0 is None or len(inside) == 1:
-            return np.clip(inside[0], chain.lower, chain.upper), None
-        best = min(inside, key=lambda c: float(np.sum((c - q0) ** 2)))
-        return np.clip(best, chain.lower, chain.upper), None
-    if not fitted:
-        return None, None
-    return None, min(fitted, key=lambda c: _excess(chain, c))
-
-
 def _as_target(target: object) -> tuple[Matrix, bool]:
     array = np.ascontiguousarray(target, dtype=float)
     if array.shape == (3,):
@@ -187,20 +167,28 @@ def solve(
     if method not in METHODS:
         raise ModbotError(f"unknown IK method '{method}'; choose one of {', '.join(METHODS)}")
     n = len(chain.kinds)
+    start = None if q0 is None else _check_q0(q0, n)
+    if chain.solver is not None and method in ("auto", "closed_form"):
+        point = np.asarray(target, dtype=float)
+        if point.shape == (3,):
+            return _closed_form_position(chain, point, start, strict)
     try:
         pose, position_only = _as_target(target)
     except ValueError as error:
         raise ModbotError(str(error)) from None
     if not np.all(np.isfinite(pose)):
         raise ModbotError("the IK target contains NaN or infinite values")
-    start = None if q0 is None else _check_q0(q0, n)
     if method == "closed_form" and chain.solver is None:
         raise ModbotError("this robot's geometry has no closed-form IK; use 'dls' or 'newton'")
     if chain.solver is not None and method in ("auto", "closed_form"):
-        result = _closed_form(chain, pose, position_only, start, tol, rotation_tol)
+        result = _closed_form(chain, pose, position_only, start, rotation_tol)
         if result is not None:
-            if not result.converged and strict:
-                _raise_unreachable(chain, pose[:3, 3], result)
+            if not result.converged:
+                if strict:
+                    _raise_unreachable(chain, pose[:3, 3], result)
+                if np.all(np.isfinite(result.q)):
+                    clipped = np.clip(result.q, chain.lower, chain.upper)
+                    return IKResult(clipped, False, 0, result.error, "closed_form")
             return result
         if method == "closed_form":
             raise ModbotError(
@@ -251,30 +239,65 @@ def _check_q0(q0: object, n: int) -> Matrix:
     return array
 
 
+def _closed_form_point(
+    chain: ChainKinematics, point: Matrix, start: Matrix | None
+) -> tuple[Matrix, bool, int, float]:
+    assert chain.solver is not None
+    q, inside, count, distance = closed_form.solve(
+        chain.solver.kind, chain.solver.parameters, np.ascontiguousarray(point), chain.kinds,
+        chain.lower, chain.upper, chain.middle if start is None else start, start is not None,
+        chain.placements, chain.tool,
+    )
+    return q, bool(inside), int(count), float(distance)
+
+
+def _closed_form_position(
+    chain: ChainKinematics, point: Matrix, start: Matrix | None, strict: bool
+) -> IKResult:
+    """Position targets on a closed-form geometry: the fast path, a few microseconds."""
+    if not (math.isfinite(point[0]) and math.isfinite(point[1]) and math.isfinite(point[2])):
+        raise ModbotError("the IK target contains NaN or infinite values")
+    assert chain.solver is not None
+    q, inside, count, residual = closed_form.solve(
+        chain.solver.kind, chain.solver.parameters, np.ascontiguousarray(point), chain.kinds,
+        chain.lower, chain.upper, chain.middle if start is None else start, start is not None,
+        chain.placements, chain.tool,
+    )
+    if inside:
+        return IKResult(q, True, 0, residual, "closed_form", 0.0)
+    if count == 0:
+        result = IKResult(np.full(len(chain.kinds), np.nan), False, 0, residual, "closed_form")
+    else:
+        reached = chain.fk(np.clip(q, chain.lower, chain.upper))
+        error = float(np.linalg.norm(reached[:3, 3] - point))
+        result = IKResult(q, False, 0, error, "closed_form")
+    if strict:
+        _raise_unreachable(chain, point, result)
+    clipped = np.clip(result.q, chain.lower, chain.upper) if count else result.q
+    return result._replace(q=clipped)
+
+
 def _closed_form(
     chain: ChainKinematics,
     pose: Matrix,
     position_only: bool,
     start: Matrix | None,
-    tol: float,
     rotation_tol: float,
 ) -> IKResult | None:
-    assert chain.solver is not None
-    candidates = chain.solver.candidates(pose[:3, 3])
-    inside, nearest = pick_closed_form(chain, candidates, start)
-    q = inside if inside is not None else nearest
-    if q is None:
-        return IKResult(np.full(len(chain.kinds), np.nan), False, 0, candidates.distance,
-                        "closed_form")
-    reached = chain.fk(q)
-    rotation_error = 0.0
-    if not position_only:
-        rotation_error = rotation_angle(pose[:3, :3] @ reached[:3, :3].T)
-        if rotation_error > rotation_tol:
-            return None
-    error = float(np.linalg.norm(reached[:3, 3] - pose[:3, 3]))
-    converged = inside is not None and error <= max(tol, 1e-9)
-    return IKResult(q, converged, 0, error, "closed_form", rotation_error)
+    """The closed-form answer, or None if a pose target's orientation is out of reach."""
+    q, inside, count, distance = _closed_form_point(chain, pose[:3, 3], start)
+    if count == 0:
+        return IKResult(np.full(len(chain.kinds), np.nan), False, 0, distance, "closed_form")
+    if not inside:  # report the limits' closest point, and keep the violating q for errors
+        reached = chain.fk(np.clip(q, chain.lower, chain.upper))
+        error = float(np.linalg.norm(reached[:3, 3] - pose[:3, 3]))
+        return IKResult(q, False, 0, error, "closed_form")
+    error, rotation_error = kernels.pose_errors(chain.placements, chain.kinds, chain.tool, q, pose)
+    if position_only:
+        rotation_error = 0.0
+    elif rotation_error > rotation_tol:
+        return None
+    return IKResult(q, True, 0, float(error), "closed_form", float(rotation_error))
 
 
 def _raise_unreachable(chain: ChainKinematics, point: Matrix, result: IKResult) -> None:
@@ -306,15 +329,14 @@ def containment(chain: ChainKinematics, point: Sequence[float]) -> Containment:
         raise ModbotError(f"a workspace point is three finite coordinates, got {list(point)}")
     as_tuple = (float(target[0]), float(target[1]), float(target[2]))
     if chain.solver is not None:
-        candidates = chain.solver.candidates(target)
-        inside, nearest = pick_closed_form(chain, candidates, None)
-        if inside is not None:
-            return Containment(as_tuple, True, q=inside)
-        if nearest is None:
-            return Containment(as_tuple, False, distance=candidates.distance)
-        clipped = np.clip(nearest, chain.lower, chain.upper)
+        q, inside, count, distance = _closed_form_point(chain, target, None)
+        if inside:
+            return Containment(as_tuple, True, q=q)
+        if count == 0:
+            return Containment(as_tuple, False, distance=distance)
+        clipped = np.clip(q, chain.lower, chain.upper)
         distance = float(np.linalg.norm(chain.fk(clipped)[:3, 3] - target))
-        return Containment(as_tuple, False, _violations(chain, nearest), distance, q=nearest)
+        return Containment(as_tuple, False, _violations(chain, q), distance, q=q)
     result = solve(chain, target, strict=False)
     if result.converged:
         return Containment(as_tuple, True, q=result.q)
@@ -323,7 +345,7 @@ def containment(chain: ChainKinematics, point: Sequence[float]) -> Containment:
         chain.placements, chain.kinds, chain.tool,
         np.where(chain.kinds == kernels.REVOLUTE, -2 * math.pi, chain.lower - 10.0),
         np.where(chain.kinds == kernels.REVOLUTE, 2 * math.pi, chain.upper + 10.0),
-        chain.module_ids, None, chain.restarts,
+        chain.module_ids, None, chain.restarts, chain.middle,
     )
     unlimited = solve(wide, target, strict=False)
     violations = _violations(chain, _fit_revolute(chain, unlimited.q)) if unlimited.converged \

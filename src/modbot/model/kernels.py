@@ -138,23 +138,13 @@ def _rotation_error(target, current):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
-def _residual(target, end, position_only):  # type: ignore[no-untyped-def]
-    size = 3 if position_only else 6
-    error = np.empty(size)
-    for k in range(3):
-        error[k] = target[k, 3] - end[k, 3]
-    if not position_only:
-        error[3:] = _rotation_error(target, end)
-    return error
-
-
-@njit(cache=True)
-def _norms(error):  # type: ignore[no-untyped-def]
-    position = math.sqrt(error[0] ** 2 + error[1] ** 2 + error[2] ** 2)
-    rotation = 0.0
-    if error.shape[0] == 6:
-        rotation = math.sqrt(error[3] ** 2 + error[4] ** 2 + error[5] ** 2)
-    return position, rotation
+def pose_errors(placements, kinds, tool, q, target):  # type: ignore[no-untyped-def]
+    """(position error m, rotation error rad) of the tool at q against a target pose."""
+    end = forward(placements, kinds, tool, q)
+    position = math.sqrt((target[0, 3] - end[0, 3]) ** 2 + (target[1, 3] - end[1, 3]) ** 2
+                         + (target[2, 3] - end[2, 3]) ** 2)
+    rotation = _rotation_error(target, end)
+    return position, math.sqrt(rotation[0] ** 2 + rotation[1] ** 2 + rotation[2] ** 2)
 
 
 @njit(cache=True)

@@ -49,6 +49,7 @@ def recognise_structure(assembly: Assembly, catalogue: Catalogue) -> Robot:
         module_ids=tuple(link.module_id for link in links),
         solver=closed_form_solver(geometry, lines, tool_pose[:3, 3]),
         restarts=restart_table(lower, upper, RESTARTS),
+        middle=0.5 * (lower + upper),
     )
     return Robot(
         assembly=assembly,
