@@ -24,10 +24,14 @@ from modbot.motion.spline import JointTrajectory
 
 
 class SensorReadingLike(Protocol):
-    position: np.ndarray
-    pressure_a: np.ndarray
-    pressure_b: np.ndarray
-    acceleration: np.ndarray
+    @property
+    def position(self) -> np.ndarray: ...
+    @property
+    def pressure_a(self) -> np.ndarray: ...
+    @property
+    def pressure_b(self) -> np.ndarray: ...
+    @property
+    def acceleration(self) -> np.ndarray: ...
 
 
 class WorldLike(Protocol):

@@ -92,7 +92,9 @@ class TrajectoryPlan:
 
 
 def knots_from(
-    times: Sequence[float] | None, durations: Sequence[float] | None, count: int
+    times: Sequence[float] | np.ndarray | None,
+    durations: Sequence[float] | np.ndarray | None,
+    count: int,
 ) -> np.ndarray:
     """Knot times from either absolute times (one per point) or segment durations h_i."""
     if (times is None) == (durations is None):
@@ -337,8 +339,8 @@ def plan_trajectory(
     robot: RobotLike,
     points: Sequence[Sequence[float]] | np.ndarray,
     *,
-    times: Sequence[float] | None = None,
-    durations: Sequence[float] | None = None,
+    times: Sequence[float] | np.ndarray | None = None,
+    durations: Sequence[float] | np.ndarray | None = None,
     space: PointSpace = "cartesian",
     spline: SplineKind = "natural",
     rescale: bool = False,

@@ -16,27 +16,39 @@ import numpy as np
 
 
 class JointViolationLike(Protocol):
-    joint: int
-    module_id: str
-    value: float
-    limit: float
-    excess: float
+    @property
+    def joint(self) -> int: ...
+    @property
+    def module_id(self) -> str: ...
+    @property
+    def value(self) -> float: ...
+    @property
+    def limit(self) -> float: ...
+    @property
+    def excess(self) -> float: ...
 
 
 class ContainmentLike(Protocol):
-    inside: bool
-    violations: Sequence[JointViolationLike]
+    @property
+    def inside(self) -> bool: ...
+    @property
+    def violations(self) -> Sequence[JointViolationLike]: ...
 
 
 class IKResultLike(Protocol):
-    q: np.ndarray
-    converged: bool
-    error: float
+    @property
+    def q(self) -> np.ndarray: ...
+    @property
+    def converged(self) -> bool: ...
+    @property
+    def error(self) -> float: ...
 
 
 class ModuleLike(Protocol):
-    id: str
-    type: Any
+    @property
+    def id(self) -> str: ...
+    @property
+    def type(self) -> Any: ...
 
 
 class RobotLike(Protocol):
@@ -65,8 +77,8 @@ class RobotLike(Protocol):
     def pinocchio_model(self) -> Any:
         """The rigid-body model (pinocchio `Model`) the planner samples the dynamics with."""
 
-    def contains(self, point: np.ndarray) -> ContainmentLike: ...
+    def contains(self, point: Any) -> ContainmentLike: ...
 
-    def ik(self, target: np.ndarray, q0: np.ndarray | None = None) -> IKResultLike: ...
+    def ik(self, target: Any, q0: Any = None) -> IKResultLike: ...
 
-    def mass_matrix(self, q: np.ndarray) -> np.ndarray: ...
+    def mass_matrix(self, q: Any) -> np.ndarray: ...

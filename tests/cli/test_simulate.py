@@ -1,0 +1,88 @@
+"""`modbot simulate`: the case study from the command line."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from modbot.cli import main
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+ROBOT = str(EXAMPLES / "cartesian_3dof.toml")
+
+
+def run_json(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, dict]:  # type: ignore[type-arg]
+    status = main(["simulate", ROBOT, "--json", *args])
+    return status, json.loads(capsys.readouterr().out)
+
+
+def test_the_seeds_points_are_refused_listing_p4_on_each_joint(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    status, report = run_json(capsys)
+    assert status == 2
+    assert report["joints"] == []
+    rejected = report["rejected_points"]
+    assert [(r["index"], r["joint"]) for r in rejected] == [(4, 0), (4, 1), (4, 2)]
+    assert all(r["point"] == [0.32, 0.32, 0.32] for r in rejected)
+    assert all(r["excess_m"] == pytest.approx(0.02) for r in rejected)
+
+
+def test_skip_rejected_runs_the_other_points(capsys: pytest.CaptureFixture[str]) -> None:
+    status, report = run_json(capsys, "--skip-rejected", "--controller", "pva")
+    assert status == 0
+    assert len(report["rejected_points"]) == 3
+    assert report["duration_s"] == pytest.approx(6.8803)  # P0..P3
+    assert len(report["joints"]) == 3
+
+
+def test_the_variant_runs_and_plots(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    points = str(EXAMPLES / "case_study_variant.csv")
+    status, report = run_json(capsys, "--points", points, "--plot", str(tmp_path))
+    assert status == 0
+    assert report["controller"] == "ct" and report["rejected_points"] == []
+    assert report["mismatch"] == {"payload_kg": 0.5, "friction_scale": 1.2}
+    for joint in report["joints"]:
+        assert set(joint) >= {"rms_error_m", "max_error_m", "final_error_m", "end_stop_hits"}
+    pngs = sorted(tmp_path.glob("*.png"))
+    assert len(pngs) == 6
+    assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)
+
+
+def test_a_noisy_run_is_reproducible_from_its_seed(capsys: pytest.CaptureFixture[str]) -> None:
+    points = str(EXAMPLES / "case_study_variant.csv")
+    args = ("--points", points, "--controller", "pva", "--seed", "7", "--settle", "0.2")
+    _, first = run_json(capsys, *args)
+    _, second = run_json(capsys, *args)
+    assert first["joints"] == second["joints"]
+    _, quiet = run_json(capsys, "--points", points, "--controller", "pva", "--settle", "0.2")
+    assert quiet["joints"] != first["joints"]
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ("x,y,z,t\n0.1,0.1,0.1,0\n0.1,oops,0.1,1\n", "line 3, column 'y': 'oops' is not a number"),
+        ("x,y,t\n0.1,0.1,0\n", "line 1: header must name the columns x, y, z, t"),
+        ("x,y,z,t\n0.1,0.1,0.1\n", "line 2: 3 fields, expected 4"),
+        ("x,y,z,t\n0.1,0.1,0.1,0\n", "at least 2 key points"),
+    ],
+)
+def test_a_bad_points_file_is_named_by_line_and_column(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, text: str, expected: str
+) -> None:
+    path = tmp_path / "points.csv"
+    path.write_text(text)
+    assert main(["simulate", ROBOT, "--points", str(path)]) == 2
+    error = capsys.readouterr().err
+    assert expected in error
+    assert str(path) in error
+    assert error.count("\n") == 1
+
+
+def test_bad_gains_are_refused(capsys: pytest.CaptureFixture[str]) -> None:
+    points = str(EXAMPLES / "case_study_variant.csv")
+    assert main(["simulate", ROBOT, "--points", points, "--gains", '{"kp": 1}']) == 2
+    assert "ct gains: unknown gain(s) ['kp']" in capsys.readouterr().err
