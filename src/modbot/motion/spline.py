@@ -178,7 +178,9 @@ class JointTrajectory:
             tau = knots[-1] - knots[-2] if end else 0.0
             c3, c2, c1, c0 = self.coefficients[-1 if end else 0]
             position = ((c3 * tau + c2) * tau + c1) * tau + c0
-            return JointReference(position, 0.0, 0.0, 0.0, self.hold_force[end], self.inertia(t))
+            return JointReference(
+                position, 0.0, 0.0, 0.0, self.hold_force[1 if end else 0], self.inertia(t)
+            )
         k = bisect_right(knots, t) - 1
         tau = t - knots[k]
         c3, c2, c1, c0 = self.coefficients[k]
