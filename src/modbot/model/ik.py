@@ -161,7 +161,7 @@ def solve(
     tol: float = 1e-6,
     rotation_tol: float = 1e-6,
     max_iterations: int = 100,
-    restarts: int = 20,
+    restarts: int = 100,
     strict: bool = True,
 ) -> IKResult:
     if method not in METHODS:
@@ -176,7 +176,7 @@ def solve(
         pose, position_only = _as_target(target)
     except ValueError as error:
         raise ModbotError(str(error)) from None
-    if not np.all(np.isfinite(pose)):
+    if not math.isfinite(float(pose.sum())):  # any NaN or ±inf makes the sum non-finite
         raise ModbotError("the IK target contains NaN or infinite values")
     if method == "closed_form" and chain.solver is None:
         raise ModbotError("this robot's geometry has no closed-form IK; use 'dls' or 'newton'")

@@ -18,6 +18,7 @@ REVOLUTE = 0
 PRISMATIC = 1
 NEWTON = 0
 DLS = 1
+MAX_NEWTON_STEP = 1.0  # rad or m per Newton–Raphson iteration
 
 
 @njit(cache=True)
@@ -328,7 +329,10 @@ def solve(placements, kinds, tool, target, position_only, first, starts, lower, 
             _jacobian_into(frames, kinds, jac)
             if method == NEWTON:
                 pinv_step = np.linalg.pinv(np.ascontiguousarray(jac[:rows])) @ error[:rows]
-                step[:] = pinv_step
+                # Far from the solution a full Newton step overshoots; bound its size.
+                largest = np.max(np.abs(pinv_step))
+                scale = MAX_NEWTON_STEP / largest if largest > MAX_NEWTON_STEP else 1.0
+                step[:] = pinv_step * scale
             else:
                 energy = 0.0
                 for r in range(rows):

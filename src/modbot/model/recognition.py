@@ -23,7 +23,7 @@ from modbot.model.links import build_links
 from modbot.model.robot import Robot
 from modbot.model.structure import classify
 
-RESTARTS = 64
+RESTARTS = 128
 
 
 def recognise_structure(assembly: Assembly, catalogue: Catalogue) -> Robot:

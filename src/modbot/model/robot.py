@@ -118,7 +118,7 @@ class Robot:
         tol: float = 1e-6,
         rotation_tol: float = 1e-6,
         max_iterations: int = 100,
-        restarts: int = 20,
+        restarts: int = 100,
         strict: bool = True,
     ) -> IKResult:
         """Joint values reaching a point (3,) or pose (4, 4) within the joint limits.
