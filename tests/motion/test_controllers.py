@@ -189,7 +189,7 @@ def test_the_force_loop_inverts_the_chamber_equations(actuator: ActuatorSpec) ->
     pa, pb = pa_g + atm, pb_g + atm
     va = a.dead_volume_a_m3 + area * y
     vb = a.dead_volume_b_m3 + area * (0.3 - y)
-    alpha = 0.5 * (a.polytropic_in + a.polytropic_out)
+    alpha = a.polytropic_volume
     for asked in (-8000.0, -500.0, 300.0, 6000.0):
         volts = model.valve_command(asked, y, v, pa_g, pb_g)
         spool = (volts - 5.0) / 5.0

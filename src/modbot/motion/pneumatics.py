@@ -118,7 +118,7 @@ class PneumaticJointModel:
         fill = self.mass_flow_per_opening(self.supply_absolute_pa, p0)
         vent = self.mass_flow_per_opening(p0, ATMOSPHERE_PA)
         rt = GAS_CONSTANT_AIR * SUPPLY_TEMPERATURE_K
-        alpha_motion = 0.5 * (a.polytropic_in + a.polytropic_out)
+        alpha_motion = a.polytropic_volume
         volts_full_open = a.valve.command_max_v - a.valve.command_centre_v
         # dΔp/dt per unit spool opening, one chamber filling while the other vents.
         pressure_rate = rt * (a.polytropic_in * fill / va + a.polytropic_out * vent / vb)
@@ -161,7 +161,7 @@ class PneumaticJointModel:
         va, vb = self.volumes(position)
         area = self.area
         rt = GAS_CONSTANT_AIR * SUPPLY_TEMPERATURE_K
-        alpha_motion = 0.5 * (a.polytropic_in + a.polytropic_out)
+        alpha_motion = a.polytropic_volume
         motion = alpha_motion * area * area * velocity * (pa / va + pb / vb)
         needed = force_rate + motion  # = A·RT·(flow terms)·opening
         supply = self.supply_absolute_pa
