@@ -150,6 +150,30 @@ def closed_form_section(count: int, rng: np.random.Generator) -> dict[str, Any]:
     return results
 
 
+def urdf_section(rng: np.random.Generator) -> dict[str, float]:
+    """Robotics Toolbox loads every exported URDF; largest fk difference from modbot's."""
+    import tempfile
+    from pathlib import Path
+
+    import roboticstoolbox as rtb
+    from roboticstoolbox.models.URDF import URDFRobot
+
+    differences = {}
+    with tempfile.TemporaryDirectory() as directory:
+        for example in ("cartesian_3dof", "cylindrical_3dof", "scara_3dof", "arm_6dof"):
+            robot = modbot.load(example_path(example))
+            path = Path(directory) / f"{example}.urdf"
+            path.write_text(robot.to_urdf())
+            links, name, *_ = URDFRobot.URDF_read(path)
+            other = rtb.Robot(links, name=name)
+            low, high = robot.joint_limits[:, 0], robot.joint_limits[:, 1]
+            differences[example] = max(
+                float(np.abs(other.fkine(q, end="tool").A - robot.fk(q)).max())
+                for q in rng.uniform(low, high, (20, robot.n))
+            )
+    return differences
+
+
 def recognition_section(count: int) -> dict[str, Any]:
     assembly = modbot.load_assembly(example_path("arm_6dof"))
     catalogue = modbot.load_catalogue()
@@ -174,6 +198,7 @@ def main() -> int:
         "arm_6dof": bench_robot("arm_6dof", count, rng),
         "closed_form_ik": closed_form_section(count, rng),
         "recognition_6_modules": recognition_section(min(count, 200)),
+        "rtb_urdf_max_fk_difference": urdf_section(rng),
     }
     if args.json:
         print(json.dumps(report))
@@ -201,6 +226,8 @@ def print_report(report: dict[str, Any]) -> None:
     print("\nclosed-form ik")
     for example, section in report["closed_form_ik"].items():
         print(f"  {example:<17} median {section['median_us']:6.2f}  p99 {section['p99_us']:6.2f}")
+    worst = max(report["rtb_urdf_max_fk_difference"].values())
+    print(f"\nRobotics Toolbox loads every exported URDF: largest fk difference {worst:.2g}")
     section = report["recognition_6_modules"]
     print(f"\nrecognising a {section['modules']}-module chain: median "
           f"{section['median_us'] / 1000:.3f} ms, p99 {section['p99_us'] / 1000:.3f} ms")
