@@ -97,3 +97,16 @@ def test_gravity_follows_the_base_mounting(cartesian: modbot.Robot) -> None:
             robot.gravity([0.1, 0.1, 0.1]), -carried * (axes @ np.asarray(expected, float)),
             atol=1e-9,
         )
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_links_carry_every_moving_part_once(robots, name: str) -> None:
+    # What moves: every module's carriage/shaft, every connector after the first, every
+    # module's fixed part but the first's, and the effector. The base side stays put.
+    robot = robots[name]
+    moving = sum(m.type.moving_part.mass for m in robot.modules)
+    moving += sum(c.type.inertial.mass for c in robot.connectors[1:])
+    moving += sum(m.type.fixed_part.mass for m in robot.modules[1:])
+    moving += robot.effector_type.inertial.mass
+    carried = sum(link.mass for link in robot.links) + robot.tool_link.mass
+    assert carried == pytest.approx(moving, rel=1e-12)
