@@ -228,3 +228,11 @@ def _toml(document: dict) -> str:
         for name, entry in entries.items():
             table(f"{section}.{name}", entry)
     return "\n".join(lines) + "\n"
+
+
+def test_schema_errors_in_code_are_assembly_errors_too() -> None:
+    with pytest.raises(AssemblyError, match=r"modules\.0\.id: String should match pattern"):
+        Assembly.model_validate({**cartesian_document(), "modules": [{"id": "a b", "type": "t"}]})
+    with pytest.raises(AssemblyError, match=r"bad module report: ports\.0\.port: Input should be "
+                                            r"'input' or 'output'"):
+        ModuleReport.model_validate({"id": "z", "type": "t", "ports": [{"port": "side"}]})

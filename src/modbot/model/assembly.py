@@ -16,9 +16,16 @@ from __future__ import annotations
 import tomllib
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidatorFunctionWrapHandler,
+    model_validator,
+)
 
 from modbot.model.errors import AssemblyError
 
@@ -106,6 +113,16 @@ class PortReport(BaseModel):
     orientation: int | None = None
 
 
+def describe_validation_error(error: ValidationError) -> str:
+    """One line per problem: dotted key, what was expected and what was found."""
+    problems = []
+    for item in error.errors():
+        key = ".".join(str(part) for part in item["loc"]) or "(top level)"
+        found = f" (got {item['input']!r})" if item["loc"] and item["type"] != "missing" else ""
+        problems.append(f"{key}: {item['msg']}{found}")
+    return "; ".join(problems)
+
+
 class ModuleReport(BaseModel):
     """A module's self-description at start-up: its id, its type and what its ports sense."""
 
@@ -114,6 +131,16 @@ class ModuleReport(BaseModel):
     id: str
     type: str
     ports: tuple[PortReport, ...]
+
+    @model_validator(mode="wrap")
+    @classmethod
+    def _bad_report(cls, data: Any, handler: ValidatorFunctionWrapHandler) -> ModuleReport:
+        try:
+            report: ModuleReport = handler(data)
+        except ValidationError as error:
+            raise AssemblyError(f"bad module report: {describe_validation_error(error)}") \
+                from None
+        return report
 
 
 class Assembly(BaseModel):
@@ -136,10 +163,16 @@ class Assembly(BaseModel):
     modules: tuple[ModuleInstance, ...] = ()
     connections: tuple[Connection, ...] = ()
 
-    @model_validator(mode="after")
-    def _serial_chain(self) -> Assembly:
-        _check_structure(self)
-        return self
+    @model_validator(mode="wrap")
+    @classmethod
+    def _validated(cls, data: Any, handler: ValidatorFunctionWrapHandler) -> Assembly:
+        """Schema errors become AssemblyErrors too; then the chain's structure is checked."""
+        try:
+            assembly: Assembly = handler(data)
+        except ValidationError as error:
+            raise AssemblyError(describe_validation_error(error)) from None
+        _check_structure(assembly)
+        return assembly
 
     def module(self, module_id: str) -> ModuleInstance:
         for module in self.modules:
@@ -432,12 +465,5 @@ def load_assembly(path: str | Path) -> Assembly:
                              for t in types]
     try:
         return Assembly.model_validate(document)
-    except ValidationError as error:
-        problems = []
-        for item in error.errors():
-            key = ".".join(str(part) for part in item["loc"]) or "(top level)"
-            found = f" (got {item['input']!r})" if item["type"] != "missing" else ""
-            problems.append(f"{key}: {item['msg']}{found}")
-        raise AssemblyError(f"{file}: " + "; ".join(problems)) from None
     except AssemblyError as error:
         raise AssemblyError(f"{file}: {error}") from None
