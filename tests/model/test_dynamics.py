@@ -110,3 +110,25 @@ def test_links_carry_every_moving_part_once(robots, name: str) -> None:
     moving += robot.effector_type.inertial.mass
     carried = sum(link.mass for link in robot.links) + robot.tool_link.mass
     assert carried == pytest.approx(moving, rel=1e-12)
+
+
+def test_dynamics_give_the_same_answers_from_several_threads(robots, configurations) -> None:
+    import threading
+
+    robot = robots["arm_6dof"]
+    qs = configurations(robot, 50, seed=9)
+    expected = [robot.mass_matrix(q) for q in qs]
+    failures: list[int] = []
+
+    def work() -> None:
+        for _ in range(20):
+            for index, q in enumerate(qs):
+                if not np.allclose(robot.mass_matrix(q), expected[index], atol=1e-12):
+                    failures.append(index)
+
+    threads = [threading.Thread(target=work) for _ in range(3)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join(timeout=60)
+    assert failures == []

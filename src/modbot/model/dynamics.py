@@ -2,13 +2,15 @@
 
 The pinocchio `Model` is built directly from the recognised links (not from a file), so the
 dynamics use exactly the masses, centres of mass and inertias the modules reported and the
-gravity their base mounting implies. Each `RigidBodyDynamics` keeps one pinocchio `Data`
-as scratch space; every call recomputes what it returns from its arguments alone, so no
-state carries over from one call to the next (not thread-safe: one per thread).
+gravity their base mounting implies. `RigidBodyDynamics` keeps one pinocchio `Data` per
+thread as scratch space (a control loop on its own thread and the agents may share a
+robot); every call recomputes what it returns from its arguments alone, so no state carries
+over from one call to the next.
 """
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Sequence
 
 import numpy as np
@@ -60,17 +62,23 @@ class RigidBodyDynamics:
 
     def __init__(self, model: pin.Model) -> None:
         self.model = model
-        self._data = model.createData()
+        self._scratch = threading.local()
+
+    def _data(self) -> pin.Data:
+        data = getattr(self._scratch, "data", None)
+        if data is None:
+            data = self._scratch.data = self.model.createData()
+        return data
 
     def mass_matrix(self, q: Matrix) -> Matrix:
-        upper = pin.crba(self.model, self._data, q)
+        upper = pin.crba(self.model, self._data(), q)
         return np.triu(upper) + np.triu(upper, 1).T
 
     def coriolis(self, q: Matrix, qd: Matrix) -> Matrix:
-        return np.array(pin.computeCoriolisMatrix(self.model, self._data, q, qd))
+        return np.array(pin.computeCoriolisMatrix(self.model, self._data(), q, qd))
 
     def gravity_torques(self, q: Matrix) -> Matrix:
-        return np.array(pin.computeGeneralizedGravity(self.model, self._data, q))
+        return np.array(pin.computeGeneralizedGravity(self.model, self._data(), q))
 
     def inverse_dynamics(self, q: Matrix, qd: Matrix, qdd: Matrix) -> Matrix:
-        return np.array(pin.rnea(self.model, self._data, q, qd, qdd))
+        return np.array(pin.rnea(self.model, self._data(), q, qd, qdd))
