@@ -65,8 +65,12 @@ class Robot:
                 links, tool_link, self.gravity_vector, self.velocity_limits, self.force_limits
             )
         )
-        for array in (self.joint_limits, self.velocity_limits, self.force_limits,
-                      self.gravity_vector, self.base_transform, self.tool_transform):
+        frozen = [self.joint_limits, self.velocity_limits, self.force_limits,
+                  self.gravity_vector, self.base_transform, self.tool_transform,
+                  tool_link.parent_to_tool, tool_link.com, tool_link.inertia]
+        for link in links:
+            frozen += [link.parent_to_joint, link.axis, link.com, link.inertia]
+        for array in frozen:
             array.setflags(write=False)
 
     def __repr__(self) -> str:
