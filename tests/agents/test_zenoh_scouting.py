@@ -1,7 +1,6 @@
 """Multicast scouting (opt-in): tested only inside a network namespace made for the test."""
 
 import json
-import os
 import shutil
 import subprocess
 import sys
@@ -28,14 +27,12 @@ def test_platforms_discover_each_other_by_multicast_scouting_in_a_namespace() ->
     problem = _namespace_problem()
     if problem is not None:
         pytest.skip(problem)
-    env = {**os.environ, "PYTHONPATH": str(HERE)}
     script = HERE / "zenoh_scouting_check.py"
     run = subprocess.run(
         ["unshare", "-n", "sh", "-c", f"{SETUP} && exec {sys.executable} {script}"],
         capture_output=True,
         text=True,
         timeout=60,
-        env=env,
     )
     assert run.returncode == 0, run.stderr[-2000:]
     outcome = json.loads(run.stdout.strip().splitlines()[-1])

@@ -9,14 +9,18 @@ from __future__ import annotations
 import asyncio
 import json
 
-from modbot.agents import Agent, Platform, ProtocolError
+from modbot.agents import Agent, Platform, ProtocolError, native_skill
 from modbot.agents.auth import PlatformKey
 from modbot.agents.clock import WallClock, run_realtime
 from modbot.agents.zenoh_transport import ZenohTransport
 
-from helpers import Calculator  # type: ignore[import-not-found]
-
 KEY = PlatformKey("scouting-test-key-0123456789")
+
+
+class Calculator(Agent):
+    @native_skill()
+    def add(self, a: float, b: float) -> float:
+        return a + b
 
 
 async def main(clock: WallClock) -> None:
