@@ -5,6 +5,7 @@ It knows nothing about robots. See the README section "agents" for a tour.
 
 from modbot.agents.agent import Agent
 from modbot.agents.aid import AgentId
+from modbot.agents.auth import PlatformKey
 from modbot.agents.behaviours import (
     Behaviour,
     CyclicBehaviour,
@@ -24,6 +25,8 @@ from modbot.agents.clock import (
     run_realtime,
     run_simulated,
 )
+from modbot.agents.contract_net import ContractNetResult
+from modbot.agents.distribution import AgentClassRegistry, AgentDescription, DistributionAgent
 from modbot.agents.errors import (
     AgentError,
     AuthenticationError,
@@ -46,16 +49,22 @@ from modbot.agents.inprocess import InProcessNetwork, InProcessTransport
 from modbot.agents.lifecycle import AgentState
 from modbot.agents.message import AclMessage, Performative
 from modbot.agents.platform import Platform
+from modbot.agents.processes import CompositeSkill, DecisionSkill, skill_from_json
 from modbot.agents.skills import AtomicSkill, Skill, SkillSpec, native_skill
+from modbot.agents.subscription import Subscription
 from modbot.agents.tap import MessageTap
 from modbot.agents.template import MessageTemplate
 from modbot.agents.topics import TopicSubscription
 from modbot.agents.transport import Transport
 from modbot.agents.wire import decode_message, encode_message
+from modbot.agents.yellow_pages import Registration, YellowPages, YellowPagesClient
+from modbot.agents.zenoh_transport import ZenohTransport, zenoh_config
 
 __all__ = [
     "AclMessage",
     "Agent",
+    "AgentClassRegistry",
+    "AgentDescription",
     "AgentError",
     "AgentId",
     "AgentState",
@@ -63,8 +72,12 @@ __all__ = [
     "AuthenticationError",
     "Behaviour",
     "Clock",
+    "CompositeSkill",
     "ContractNetFailed",
+    "ContractNetResult",
     "CyclicBehaviour",
+    "DecisionSkill",
+    "DistributionAgent",
     "DistributionError",
     "ExpressionError",
     "FSMBehaviour",
@@ -82,7 +95,9 @@ __all__ = [
     "Performative",
     "Platform",
     "PlatformError",
+    "PlatformKey",
     "ProtocolError",
+    "Registration",
     "RequestFailed",
     "RequestRefused",
     "RequestTimeout",
@@ -92,15 +107,21 @@ __all__ = [
     "Skill",
     "SkillError",
     "SkillSpec",
+    "Subscription",
     "TickerBehaviour",
     "TopicSubscription",
     "Transport",
     "VirtualTimeEventLoop",
     "WakerBehaviour",
     "WallClock",
+    "YellowPages",
+    "YellowPagesClient",
+    "ZenohTransport",
     "decode_message",
     "encode_message",
     "native_skill",
     "run_realtime",
     "run_simulated",
+    "skill_from_json",
+    "zenoh_config",
 ]
