@@ -40,10 +40,13 @@ class SimulationStalled(AgentError):
 class ProtocolError(AgentError):
     """An interaction protocol ended without the result the initiator asked for.
 
-    Carries the receiver, the action and the reason so callers can log or branch on them.
+    Carries the receiver, the action and the reason so callers can log or branch on them
+    (empty when not known).
     """
 
-    def __init__(self, message: str, *, receiver: str, action: str, reason: str) -> None:
+    def __init__(
+        self, message: str, *, receiver: str = "", action: str = "", reason: str = ""
+    ) -> None:
         super().__init__(message)
         self.receiver = receiver
         self.action = action
