@@ -1,0 +1,326 @@
+"""The remote driver: a module's joint that lives in another process (or on another host).
+
+In a distributed run the simulated physical robot is its own process (`modbot world`): it
+publishes each module's sensors on a topic at 1 kHz and takes valve commands from another.
+`RemoteDriver` is a module's `Driver` over those two topics of the agents' platform, so
+the module's resource agent and control loop run unchanged — on the in-process transport
+as well as over Zenoh.
+
+The control loop calls the driver from its own real-time thread, while topics are served
+by the platform's asyncio loop; the two meet only through a reference swap and a coalesced
+``call_soon_threadsafe``, so the 1 kHz loop never blocks on I/O:
+
+* every sensor sample that arrives replaces the cached one (a slow loop skips samples, it
+  never queues them); `read_sensors` returns the cache at once;
+* `set_valve` stores the command and, unless a send is already pending, asks the event loop
+  to publish it — a burst of commands while the loop is busy becomes one message carrying
+  the newest value.
+
+A cache older than ``stale_after_s`` means the world (or the network) is gone: reading then
+raises `RemoteDriverError`, which stops the control loop and puts the module in its safe
+state, instead of controlling on a frozen measurement.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import threading
+import time
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, TypeGuard
+
+import numpy as np
+
+from modbot.drivers.driver import JointReading
+from modbot.errors import ModbotError
+
+if TYPE_CHECKING:
+    from modbot.agents.message import JSONValue
+    from modbot.agents.platform import Platform
+    from modbot.agents.topics import TopicSubscription
+
+_READING_FIELDS = ("time", "position", "pressure_a", "pressure_b", "acceleration")
+_AGE_WINDOW = 65_536
+
+
+class RemoteDriverError(ModbotError):
+    """A remote joint cannot be reached: no sample yet, a stale one, or a malformed message."""
+
+
+def reading_to_json(reading: JointReading, sequence: int) -> dict[str, JSONValue]:
+    """The wire form of one sample (``time`` in seconds on the shared wall clock)."""
+    return {
+        "time": float(reading.time),
+        "position": float(reading.position),
+        "pressure_a": float(reading.pressure_a),
+        "pressure_b": float(reading.pressure_b),
+        "acceleration": float(reading.acceleration),
+        "seq": sequence,
+    }
+
+
+def reading_from_json(value: Any, where: str) -> tuple[JointReading, int]:
+    """Parse a sample and its sequence number; raises `RemoteDriverError` naming the field."""
+    if not isinstance(value, dict):
+        raise RemoteDriverError(f"{where}: expected a sensor sample object, got {value!r}")
+    numbers = []
+    for name in _READING_FIELDS:
+        item = value.get(name)
+        if not _is_number(item):
+            raise RemoteDriverError(
+                f"{where}: field {name!r} must be a finite number, got {item!r}"
+            )
+        numbers.append(float(item))
+    sequence = value.get("seq", -1)
+    if type(sequence) is not int:
+        raise RemoteDriverError(f"{where}: field 'seq' must be an integer, got {sequence!r}")
+    return JointReading(*numbers), sequence
+
+
+def valve_from_json(value: Any, where: str) -> float:
+    """The volts of a valve command message ``{"volts": v, "time": t}``."""
+    volts = value.get("volts") if isinstance(value, dict) else None
+    if not _is_number(volts):
+        raise RemoteDriverError(f"{where}: expected {{'volts': <finite number>}}, got {value!r}")
+    return float(volts)
+
+
+def _is_number(value: object) -> TypeGuard[float]:
+    """A finite JSON number (a bool is not one)."""
+    return (
+        isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    )
+
+
+@dataclass(frozen=True)
+class RemoteDriverStatistics:
+    """How fresh the samples were that the control loop read (age = read time − sample time).
+
+    ``received``: samples that arrived; ``gaps``: samples the world sent that never arrived
+    (sequence numbers skipped); ``repeated_reads``: reads that returned the same sample as
+    the read before (no new one arrived within a loop period); ``commands``: valve commands
+    published (after coalescing). ``latency`` is arrival time − sample time: what the
+    transport and the two event loops add, without the phase between the two periodic loops.
+    """
+
+    received: int
+    gaps: int
+    malformed: int
+    reads: int
+    repeated_reads: int
+    commands: int
+    age_median_us: float
+    age_p99_us: float
+    age_max_us: float
+    latency_median_us: float
+    latency_p99_us: float
+
+    def as_dict(self) -> dict[str, float | int]:
+        return {
+            "received": self.received,
+            "gaps": self.gaps,
+            "malformed": self.malformed,
+            "reads": self.reads,
+            "repeated_reads": self.repeated_reads,
+            "commands": self.commands,
+            "age_median_us": self.age_median_us,
+            "age_p99_us": self.age_p99_us,
+            "age_max_us": self.age_max_us,
+            "latency_median_us": self.latency_median_us,
+            "latency_p99_us": self.latency_p99_us,
+        }
+
+
+class RemoteDriver:
+    """The `Driver` of a joint whose sensors and valve are reached over platform topics.
+
+    ``sensor_topic`` carries `reading_to_json` samples, ``valve_topic`` takes
+    ``{"volts", "time"}`` commands; ``valve_centre_v`` is the command `stop` sends (the
+    voltage that closes both chambers). Call `connect` on the platform's event loop before
+    the control loop starts, and `close` after it stopped.
+    """
+
+    def __init__(
+        self,
+        sensor_topic: str,
+        valve_topic: str,
+        *,
+        valve_centre_v: float,
+        stale_after_s: float = 0.5,
+    ) -> None:
+        if not (math.isfinite(valve_centre_v) and math.isfinite(stale_after_s)):
+            raise RemoteDriverError(
+                f"remote driver {sensor_topic}: centre and staleness must be finite"
+            )
+        if stale_after_s <= 0:
+            raise RemoteDriverError(
+                f"remote driver {sensor_topic}: stale_after_s={stale_after_s} must be > 0"
+            )
+        self.sensor_topic = sensor_topic
+        self.valve_topic = valve_topic
+        self.valve_centre_v = valve_centre_v
+        self.stale_after_s = stale_after_s
+        self._platform: Platform | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._subscription: TopicSubscription | None = None
+        self._receiver: asyncio.Task[None] | None = None
+        self._first_sample = asyncio.Event()
+        # (reading, sequence, monotonic arrival) — replaced as one reference, read lock-free
+        self._latest: tuple[JointReading, int, float] | None = None
+        self._command: float | None = None
+        self._send_pending = False
+        self._send_lock = threading.Lock()
+        self._received = 0
+        self._parsed = 0
+        self._gaps = 0
+        self._malformed = 0
+        self._commands = 0
+        self._reads = 0
+        self._repeated = 0
+        self._last_read_sequence = -1
+        self._ages_ns = np.zeros(_AGE_WINDOW, dtype=np.int64)
+        self._latencies_ns = np.zeros(_AGE_WINDOW, dtype=np.int64)
+
+    # -- connection (event-loop side) -------------------------------------------------------
+    async def connect(self, platform: Platform, *, first_sample_timeout_s: float = 5.0) -> None:
+        """Subscribe to the sensors and wait for the first sample.
+
+        Raises `RemoteDriverError` when none arrives within ``first_sample_timeout_s`` (no
+        world serves this module, or it runs under another platform key).
+        """
+        if self._subscription is not None:
+            return
+        self._platform = platform
+        self._loop = asyncio.get_running_loop()
+        self._first_sample = asyncio.Event()
+        self._subscription = platform.subscribe(self.sensor_topic, maxsize=8)
+        self._receiver = self._loop.create_task(self._receive(self._subscription))
+        try:
+            await asyncio.wait_for(self._first_sample.wait(), first_sample_timeout_s)
+        except TimeoutError:
+            await self.close()
+            raise RemoteDriverError(
+                f"remote driver: no sample on {self.sensor_topic!r} within "
+                f"{first_sample_timeout_s:g} s; is the world process running with the same "
+                "robot name and platform key?"
+            ) from None
+
+    async def close(self) -> None:
+        """Stop receiving (the cache keeps its last sample, which soon turns stale)."""
+        subscription, self._subscription = self._subscription, None
+        if subscription is not None:
+            subscription.close()
+        receiver, self._receiver = self._receiver, None
+        if receiver is not None:
+            receiver.cancel()
+            await asyncio.gather(receiver, return_exceptions=True)
+        self._loop = None
+
+    async def _receive(self, subscription: TopicSubscription) -> None:
+        while True:
+            sample = await subscription.get()
+            if sample is None:
+                return
+            newest = subscription.take_all()
+            _, value = newest[-1] if newest else sample
+            try:
+                reading, sequence = reading_from_json(value, self.sensor_topic)
+            except RemoteDriverError:
+                self._malformed += 1
+                continue
+            previous = self._latest
+            if previous is not None and sequence > previous[1] + 1:
+                self._gaps += sequence - previous[1] - 1 - len(newest)
+            self._latencies_ns[self._parsed % _AGE_WINDOW] = time.time_ns() - round(
+                reading.time * 1e9
+            )
+            self._parsed += 1
+            self._received += 1 + len(newest)
+            self._latest = (reading, sequence, time.monotonic())
+            self._first_sample.set()
+
+    def _flush_command(self) -> None:
+        with self._send_lock:
+            self._send_pending = False
+            volts = self._command
+        platform = self._platform
+        if volts is None or platform is None or self._subscription is None:
+            return
+        platform.publish(self.valve_topic, {"volts": volts, "time": time.time()})
+        self._commands += 1
+
+    # -- the Driver protocol (called from the control loop's thread) ------------------------
+    def read_sensors(self) -> JointReading:
+        latest = self._latest
+        if latest is None:
+            raise RemoteDriverError(
+                f"remote driver: no sample on {self.sensor_topic!r} yet (call connect first)"
+            )
+        reading, sequence, arrival = latest
+        silence = time.monotonic() - arrival
+        if silence > self.stale_after_s:
+            raise RemoteDriverError(
+                f"remote driver: the last sample on {self.sensor_topic!r} is {silence:.3f} s "
+                f"old (limit {self.stale_after_s:g} s); the world process is gone or cut off"
+            )
+        if sequence == self._last_read_sequence:
+            self._repeated += 1
+        self._last_read_sequence = sequence
+        self._ages_ns[self._reads % _AGE_WINDOW] = time.time_ns() - round(reading.time * 1e9)
+        self._reads += 1
+        return reading
+
+    def set_valve(self, volts: float) -> None:
+        if not math.isfinite(volts):
+            raise RemoteDriverError(
+                f"remote driver {self.valve_topic!r}: volts {volts} is not finite"
+            )
+        loop = self._loop
+        if loop is None:
+            raise RemoteDriverError(
+                f"remote driver {self.valve_topic!r}: not connected (call connect first)"
+            )
+        with self._send_lock:
+            self._command = float(volts)
+            if self._send_pending:
+                return
+            self._send_pending = True
+        try:
+            loop.call_soon_threadsafe(self._flush_command)
+        except RuntimeError:  # the event loop closed under us: the process is shutting down
+            self._send_pending = False
+
+    def stop(self) -> None:
+        self.set_valve(self.valve_centre_v)
+
+    # -- measurements -----------------------------------------------------------------------
+    def sample_age_s(self) -> float:
+        """How old the cached sample is now (wall clock), in seconds; inf before the first."""
+        latest = self._latest
+        return math.inf if latest is None else time.time() - latest[0].time
+
+    def statistics(self) -> RemoteDriverStatistics:
+        median, p99, worst = _percentiles(self._ages_ns, self._reads, [50, 99, 100])
+        latency_median, latency_p99 = _percentiles(self._latencies_ns, self._parsed, [50, 99])
+        return RemoteDriverStatistics(
+            received=self._received,
+            gaps=self._gaps,
+            malformed=self._malformed,
+            reads=self._reads,
+            repeated_reads=self._repeated,
+            commands=self._commands,
+            age_median_us=float(median),
+            age_p99_us=float(p99),
+            age_max_us=float(worst),
+            latency_median_us=float(latency_median),
+            latency_p99_us=float(latency_p99),
+        )
+
+
+def _percentiles(window_ns: np.ndarray, filled: int, quantiles: list[int]) -> list[float]:
+    """Percentiles in µs of the first ``filled`` entries of a ring buffer (zeros if empty)."""
+    count = min(filled, len(window_ns))
+    if not count:
+        return [0.0] * len(quantiles)
+    return [float(v) for v in np.percentile(window_ns[:count] / 1e3, quantiles)]

@@ -1,0 +1,106 @@
+"""`modbot world`: the simulated physical robot as its own process on the platform network.
+
+It loads the true assembly, steps its world in real time (`WorldServer`), hosts the world
+agent (`WorldAgent`: what each module's pins sense, the truth, test hooks) and publishes a
+presence sample on the world's presence topic a few times a second. It prints one
+``ready`` line when all of that runs and serves until SIGINT/SIGTERM.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from modbot.agents import Platform
+from modbot.agents.clock import run_realtime
+from modbot.mechatronic.names import check_name, world_presence_topic
+from modbot.runtime.network import NetworkOptions, wait_for_signal
+from modbot.runtime.world_agent import WorldAgent, world_agent_name
+from modbot.runtime.world_server import WorldServer
+
+#: Presence samples per second on the world's presence topic.
+PRESENCE_RATE_HZ = 5.0
+
+
+@dataclass(frozen=True)
+class WorldOptions:
+    """What `modbot world` was asked to simulate."""
+
+    file: Path
+    robot: str
+    network: NetworkOptions
+    payload_kg: float = 0.0
+    friction_scale: float = 1.0
+    seed: int | None = None
+    valve_timeout_s: float = 0.1
+
+
+async def _announce_presence(server: WorldServer, platform: Platform, robot: str) -> None:
+    topic = world_presence_topic(robot)
+    while True:
+        platform.publish(
+            topic,
+            {
+                "robot": robot,
+                "agent": world_agent_name(robot),
+                "modules": list(server.modules),
+                "pid": os.getpid(),
+                "time": platform.clock.now(),
+                "running": server.running,
+            },
+        )
+        await asyncio.sleep(1.0 / PRESENCE_RATE_HZ)
+
+
+async def serve_world(options: WorldOptions) -> int:
+    """Run the world until signalled; returns the exit status."""
+    from modbot.model import load
+
+    robot_name = check_name(options.robot, "robot")
+    robot = load(options.file)
+    server = WorldServer(
+        robot,
+        robot_name,
+        payload_kg=options.payload_kg,
+        friction_scale=options.friction_scale,
+        noise_seed=options.seed,
+        valve_timeout_s=options.valve_timeout_s,
+    )
+    platform = Platform(f"world-{robot_name}", options.network.transport())
+    await platform.start()
+    presence: asyncio.Task[None] | None = None
+    try:
+        await platform.add_agent(WorldAgent(world_agent_name(robot_name), server))
+        await server.start(platform)
+        presence = asyncio.create_task(_announce_presence(server, platform, robot_name))
+        modules = ", ".join(server.modules)
+        print(
+            f"modbot world {robot_name}: ready: {robot.geometry} robot, modules {modules}, "
+            f"stepping at {1 / server.period_s:.0f} Hz; agent {world_agent_name(robot_name)}",
+            flush=True,
+        )
+        await wait_for_signal()
+    finally:
+        if presence is not None:
+            presence.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await presence
+        await server.stop()
+        state = server.state()
+        await platform.stop()
+    loop = state["loop"]
+    print(
+        f"modbot world {robot_name}: stopped after {loop['ticks']} ticks, "
+        f"{loop['missed_deadlines']} missed deadlines, "
+        f"period error p99 {loop['lateness_p99_us']:.0f} µs",
+        flush=True,
+    )
+    return 0
+
+
+def run_world(options: WorldOptions) -> int:
+    """The process entry point (blocking)."""
+    return run_realtime(lambda clock: serve_world(options))

@@ -1,0 +1,240 @@
+"""The remote driver: a module's joint reached over platform topics, here in-process.
+
+The same driver runs over Zenoh between processes (tests/runtime); in-process it talks to a
+`WorldServer` stepping the world in real time on another platform of the same process.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from modbot.agents import InProcessNetwork, InProcessTransport, Platform
+from modbot.drivers import Driver, JointReading
+from modbot.drivers.remote import (
+    RemoteDriver,
+    RemoteDriverError,
+    reading_from_json,
+    reading_to_json,
+    valve_from_json,
+)
+from modbot.mechatronic.names import world_sensor_topic, world_valve_topic
+from modbot.mechatronic.periodic import PeriodicLoop
+from modbot.model import Robot, load
+from modbot.motion import JointController, JointMeasurement, JointReference
+from modbot.motion.joint_models import make_controllers
+from modbot.runtime.world_server import WorldServer
+from modbot.world import SimulatedWorld
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+SENSORS = world_sensor_topic("robot1", "x")
+VALVE = world_valve_topic("robot1", "x")
+
+
+def test_a_sample_survives_its_wire_form() -> None:
+    reading = JointReading(
+        time=12.5, position=0.1234, pressure_a=2e5, pressure_b=1e5, acceleration=-3.0
+    )
+    assert reading_from_json(reading_to_json(reading, 7), "t") == (reading, 7)
+
+
+@pytest.mark.parametrize(
+    ("value", "field"),
+    [
+        (
+            {"time": 0.0, "position": "far", "pressure_a": 0, "pressure_b": 0, "acceleration": 0},
+            "position",
+        ),
+        ({"time": 0.0, "position": 0.1, "pressure_a": 0, "pressure_b": 0}, "acceleration"),
+        (
+            {
+                "time": 0.0,
+                "position": 0.1,
+                "pressure_a": 0,
+                "pressure_b": 0,
+                "acceleration": 0,
+                "seq": 1.5,
+            },
+            "seq",
+        ),
+    ],
+)
+def test_a_malformed_sample_is_refused_naming_the_field(value: dict, field: str) -> None:
+    with pytest.raises(RemoteDriverError, match=f"'{field}'"):
+        reading_from_json(value, SENSORS)
+
+
+def test_a_valve_command_must_carry_finite_volts() -> None:
+    assert valve_from_json({"volts": 6.5, "time": 1.0}, VALVE) == 6.5
+    for bad in (6.5, {"volts": None}, {"v": 1.0}):
+        with pytest.raises(RemoteDriverError, match="volts"):
+            valve_from_json(bad, VALVE)
+
+
+RUN_S = 2.5
+
+
+def _lock_step_run(robot: Robot, target: np.ndarray, duration_s: float) -> np.ndarray:
+    """The same PID controllers stepped with the world in lock-step: the anchor."""
+    world = SimulatedWorld(robot)
+    world.reset()
+    controllers = make_controllers(robot, "pid")
+    start = world.read_sensors()
+    for j, controller in enumerate(controllers):
+        controller.reset(float(start.position[j]))
+    for _ in range(round(duration_s / 1e-3)):
+        r = world.read_sensors()
+        world.step(
+            np.array(
+                [
+                    c.step(
+                        JointReference(float(target[j])),
+                        JointMeasurement(
+                            r.position[j], r.pressure_a[j], r.pressure_b[j], r.acceleration[j]
+                        ),
+                        1e-3,
+                    )
+                    for j, c in enumerate(controllers)
+                ]
+            )
+        )
+    return world.joint_state()[0]
+
+
+async def _platform(name: str, network: InProcessNetwork) -> Platform:
+    platform = Platform(name, InProcessTransport(network))
+    await platform.start()
+    return platform
+
+
+def _sample(position: float, sequence: int) -> dict:
+    reading = JointReading(
+        time=time.time(), position=position, pressure_a=0.0, pressure_b=0.0, acceleration=0.0
+    )
+    return reading_to_json(reading, sequence)
+
+
+async def test_commands_issued_while_the_event_loop_is_busy_become_one_message() -> None:
+    network = InProcessNetwork()
+    world, module = await _platform("world", network), await _platform("module", network)
+    valves = world.subscribe(VALVE)
+    driver = RemoteDriver(SENSORS, VALVE, valve_centre_v=5.0)
+    connecting = asyncio.create_task(driver.connect(module))
+    await asyncio.sleep(0)
+    world.publish(SENSORS, _sample(0.1, 1))
+    await connecting
+    assert isinstance(driver, Driver)
+    assert driver.read_sensors().position == 0.1
+    for volts in np.linspace(5.0, 7.0, 100):  # the loop cannot run in between
+        driver.set_valve(float(volts))
+    await asyncio.sleep(0.01)
+    samples = valves.take_all()
+    assert [value["volts"] for _, value in samples] == [7.0]
+    driver.stop()
+    await asyncio.sleep(0.01)
+    assert [value["volts"] for _, value in valves.take_all()] == [5.0]
+    await driver.close()
+    await module.stop()
+    await world.stop()
+
+
+async def test_a_silent_world_makes_reading_fail_instead_of_freezing_the_measurement() -> None:
+    network = InProcessNetwork()
+    world, module = await _platform("world", network), await _platform("module", network)
+    driver = RemoteDriver(SENSORS, VALVE, valve_centre_v=5.0, stale_after_s=0.05)
+    with pytest.raises(RemoteDriverError, match="no sample on 'world/robot1/x/sensors'"):
+        driver.read_sensors()
+    connecting = asyncio.create_task(driver.connect(module))
+    await asyncio.sleep(0)
+    world.publish(SENSORS, _sample(0.2, 1))
+    await connecting
+    world.publish(SENSORS, _sample(0.2, 4))  # 2 and 3 were lost on the way
+    await asyncio.sleep(0.01)
+    assert driver.read_sensors().position == 0.2
+    assert driver.statistics().gaps == 2
+    await asyncio.sleep(0.1)
+    with pytest.raises(RemoteDriverError, match="world process is gone"):
+        driver.read_sensors()
+    await driver.close()
+    await module.stop()
+    await world.stop()
+
+
+async def test_connect_names_the_topic_when_no_world_answers() -> None:
+    network = InProcessNetwork()
+    module = await _platform("module", network)
+    driver = RemoteDriver(SENSORS, VALVE, valve_centre_v=5.0)
+    with pytest.raises(RemoteDriverError, match=r"world/robot1/x/sensors.*within 0\.05 s"):
+        await driver.connect(module, first_sample_timeout_s=0.05)
+    await module.stop()
+
+
+async def test_pid_loops_on_remote_drivers_moves_the_real_time_world_to_its_target() -> None:
+    """Three 1 kHz PID loops in their own threads, each on its module's remote driver, drive
+    the world (stepped in real time by its server on another platform) toward a target; the
+    world's truth ends where the same controllers take it in lock-step simulation (no
+    transport, no jitter), within 1.5 mm."""
+    robot = load(EXAMPLES / "cartesian_3dof.toml")
+    network = InProcessNetwork()
+    world_platform, module_platform = (
+        await _platform("world", network),
+        await _platform("m", network),
+    )
+    server = WorldServer(robot, "robot1", realtime_priority=None)
+    await server.start(world_platform)
+    centres = server.world.valve_centres
+    target = np.array([0.12, 0.15, 0.10])
+    drivers = [
+        RemoteDriver(
+            world_sensor_topic("robot1", m.id),
+            world_valve_topic("robot1", m.id),
+            valve_centre_v=float(centres[j]),
+        )
+        for j, m in enumerate(robot.modules)
+    ]
+    for driver in drivers:
+        await driver.connect(module_platform)
+    controllers = make_controllers(robot, "pid")
+    loops = []
+    for driver, controller, goal in zip(drivers, controllers, target, strict=True):
+        controller.reset(driver.read_sensors().position)
+
+        def tick(
+            _: float, d: RemoteDriver = driver, c: JointController = controller, g: float = goal
+        ) -> None:
+            r = d.read_sensors()
+            measured = JointMeasurement(r.position, r.pressure_a, r.pressure_b, r.acceleration)
+            d.set_valve(c.step(JointReference(g), measured, 1e-3))
+
+        loops.append(PeriodicLoop(tick, 1e-3, name=f"pid {goal}", realtime_priority=None))
+    for loop in loops:
+        loop.start()
+    try:
+        await asyncio.sleep(RUN_S)
+    finally:
+        for loop in loops:
+            await asyncio.to_thread(loop.stop)
+        for driver in drivers:
+            driver.stop()
+        await asyncio.sleep(0.01)
+    state = server.state()
+    await server.stop()
+    truth = server.positions()
+    anchor = _lock_step_run(robot, target, RUN_S)
+    assert np.all(np.abs(truth - anchor) < 1.5e-3), (truth, anchor)
+    assert all(m["end_stop_hits"] == 0 for m in state["modules"])
+    for driver in drivers:
+        stats = driver.statistics()
+        assert stats.received > 2000 and stats.malformed == 0
+        assert stats.latency_median_us < 5000, stats
+    assert server.state()["loop"]["ticks"] > 2000
+    assert threading.active_count() < 20
+    for driver in drivers:
+        await driver.close()
+    await module_platform.stop()
+    await world_platform.stop()
