@@ -24,7 +24,7 @@ import asyncio
 import itertools
 import logging
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Coroutine
 from typing import TYPE_CHECKING, Any, ClassVar
 
 from modbot.agents import contract_net as _contract_net
@@ -91,6 +91,7 @@ class Agent:
         self._mailbox = Mailbox(self.aid.name, mailbox_size)
         self._claims: list[tuple[MessageTemplate, Mailbox]] = []
         self._replies: dict[str, Callable[[AclMessage], None]] = {}
+        self._immediate: dict[str, Callable[[AclMessage], None]] = {}
         self._behaviours: dict[Behaviour, asyncio.Task[None] | None] = {}
         self._tasks: set[asyncio.Task[Any]] = set()
         self._held: deque[AclMessage] = deque()
@@ -340,13 +341,22 @@ class Agent:
         """The next mailbox message matching ``template``; None after ``timeout`` seconds."""
         return await self._mailbox.get(self.clock.loop, template, timeout)
 
-    def expect_replies(self, token: str, handler: Callable[[AclMessage], None]) -> None:
-        """Route messages whose ``in-reply-to`` is ``token`` to ``handler`` (protocol use)."""
+    def expect_replies(
+        self, token: str, handler: Callable[[AclMessage], None], *, immediate: bool = False
+    ) -> None:
+        """Route messages whose ``in-reply-to`` is ``token`` to ``handler`` (protocol use).
+
+        ``immediate`` handlers (that only resolve a future or fill a queue, never run user
+        code) are called by a local sender's platform at once, saving a loop iteration.
+        """
         self._replies[token] = handler
+        if immediate:
+            self._immediate[token] = handler
 
     def forget_replies(self, token: str) -> None:
         """Undo `expect_replies`."""
         self._replies.pop(token, None)
+        self._immediate.pop(token, None)
 
     def _deliver(self, message: AclMessage) -> None:
         state = self.state
@@ -374,7 +384,7 @@ class Agent:
         self._mailbox.put(message)
 
     # -- protocols --------------------------------------------------------------------------
-    async def request(
+    def request(
         self,
         receiver: AgentId | str,
         action: str,
@@ -382,14 +392,14 @@ class Agent:
         *,
         timeout: float = 5.0,
         ontology: str | None = None,
-    ) -> JSONValue:
+    ) -> Coroutine[Any, Any, JSONValue]:
         """FIPA Request: ask ``receiver`` to do ``action(**args)``; return its result.
 
         Raises `RequestRefused`, `RequestFailed`, `NotUnderstood` or `RequestTimeout`
         (all `ProtocolError`s naming the receiver, action and reason). ``timeout`` bounds
         the whole exchange, including the action's own duration after ``agree``.
         """
-        return await _request.request(
+        return _request.request(
             self, receiver, action, args, timeout=timeout, ontology=ontology
         )
 

@@ -160,7 +160,7 @@ class AclMessage:
                 )
             sender = self.receivers[0]
         return AclMessage(
-            Performative(performative),
+            performative if type(performative) is Performative else Performative(performative),
             sender,
             self.reply_to or (self.sender,),
             content,

@@ -21,7 +21,7 @@ from collections.abc import Awaitable, Callable
 from modbot.agents.agent import Agent
 from modbot.agents.aid import AgentId
 from modbot.agents.clock import Clock, clock_for_running_loop
-from modbot.agents.errors import PlatformError, ProtocolError
+from modbot.agents.errors import MessageError, PlatformError, ProtocolError
 from modbot.agents.inprocess import InProcessTransport
 from modbot.agents.lifecycle import AgentState
 from modbot.agents.message import AclMessage, JSONValue, Performative, check_json_content
@@ -179,7 +179,10 @@ class Platform:
         Raises `MessageError` for content that is not JSON. A receiver that exists nowhere
         makes ``ams`` answer ``failure`` to the sender (for messages expecting a reply).
         """
-        check_json_content(message.content, f"message {message.describe()}: content")
+        try:
+            check_json_content(message.content)
+        except MessageError as error:
+            raise MessageError(f"message {message.describe()}: {error}") from None
         self.stats["sent"] += 1
         if self.tap is not None:
             self.tap.record(self.clock.now(), "out", message)
@@ -187,6 +190,12 @@ class Platform:
         for receiver in message.receivers:
             local = self._agents.get(receiver.name)
             if local is not None:
+                token = message.in_reply_to
+                if token is not None and local.state is AgentState.ACTIVE:
+                    handler = local._immediate.get(token)
+                    if handler is not None:
+                        handler(message)
+                        continue
                 loop.call_soon(local._deliver, message)
             elif not self.transport.send(message, receiver):
                 self._undeliverable(message, receiver)

@@ -28,7 +28,7 @@ from modbot.agents.errors import (
     RequestTimeout,
     SkillError,
 )
-from modbot.agents.message import AclMessage, JSONValue, Performative, check_json_content
+from modbot.agents.message import AclMessage, JSONValue, Performative
 
 if TYPE_CHECKING:
     from modbot.agents.agent import Agent
@@ -73,7 +73,7 @@ async def request(
         elif message.performative in _FINAL and not future.done():
             future.set_result(message)
 
-    agent.expect_replies(token, on_reply)
+    agent.expect_replies(token, on_reply, immediate=True)
     message = AclMessage(
         Performative.REQUEST,
         agent.aid,
@@ -224,11 +224,9 @@ async def _finish(
 
 def _inform(agent: Agent, message: AclMessage, action: str, result: JSONValue) -> None:
     try:
-        check_json_content(result, f"result of skill {action}")
+        agent.reply(message, Performative.INFORM, {"action": action, "result": result})
     except MessageError as error:
-        _fail(agent, message, action, error)
-        return
-    agent.reply(message, Performative.INFORM, {"action": action, "result": result})
+        _fail(agent, message, action, MessageError(f"result of skill {action}: {error}"))
 
 
 def _fail(agent: Agent, message: AclMessage, action: str, error: BaseException) -> None:

@@ -155,7 +155,7 @@ async def subscribe(
             content = message.content if isinstance(message.content, dict) else {}
             subscription._end(str(content.get("reason", "publisher ended it")))
 
-    agent.expect_replies(token, on_message)
+    agent.expect_replies(token, on_message, immediate=True)
     agent.send(
         AclMessage(
             Performative.SUBSCRIBE,

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import asyncio
 import operator
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -371,7 +372,7 @@ class YellowPagesClient:
         self,
         areas: list[str] | None = None,
         *,
-        skills: list[Skill | SkillSpec] | None = None,
+        skills: Sequence[Skill | SkillSpec] | None = None,
         properties: dict[str, JSONValue] | None = None,
         lease: float = DEFAULT_LEASE,
         timeout: float = 2.0,
