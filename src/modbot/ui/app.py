@@ -1,0 +1,275 @@
+"""The web application: the page, its JSON API and the WebSocket every browser listens on.
+
+The dashboard agent lives on the platform's event loop; the web server may run on the same
+loop (`modbot serve`, `modbot demo --ui`) or on another thread's (a test client). Every
+call into the agent therefore goes through `Dashboard.call`, which runs it on the
+platform's loop and awaits the result from wherever the request is being served.
+
+Routes: ``GET /`` the page; ``GET /api/snapshot``; ``POST /api/task/check`` (every
+key-point row against the workspace); ``POST /api/task/run`` (checked again, sent to the
+leader only when every row is inside); ``POST /api/task/stop``, ``/api/task/home``;
+``GET /api/modules/{id}/control``; ``POST /api/modules/{id}/gains``,
+``/api/modules/{id}/controller``; ``GET /api/messages``; ``WS /ws``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from collections.abc import Awaitable, Callable
+from importlib import resources
+from pathlib import Path
+from typing import Any, Protocol, TypeVar
+
+from fastapi import FastAPI, HTTPException, Request, WebSocket, WebSocketDisconnect
+from fastapi.responses import FileResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
+
+from modbot.agents import ProtocolError
+from modbot.errors import ModbotError
+from modbot.ui.agent import DashboardAgent
+from modbot.ui.hub import Client
+from modbot.ui.task import check_task, parse_rows, task_request
+
+T = TypeVar("T")
+
+STATIC_DIR = Path(str(resources.files("modbot.ui") / "static"))
+
+
+class Bench(Protocol):
+    """Hands on a simulated cell: pull a module out of the chain, put it back."""
+
+    def describe(self) -> dict[str, list[str]]: ...
+
+    async def pull(self, module_id: str) -> dict[str, list[str]]: ...
+
+    async def restore(self, module_id: str) -> dict[str, list[str]]: ...
+
+
+class Dashboard:
+    """The dashboard agent plus the loop it runs on, as the web app sees them.
+
+    ``bench`` is given only for a simulated cell (`modbot demo --ui`).
+    """
+
+    def __init__(
+        self, agent: DashboardAgent, loop: asyncio.AbstractEventLoop, bench: Bench | None = None
+    ) -> None:
+        self.agent = agent
+        self.loop = loop
+        self.bench = bench
+
+    async def call(self, function: Callable[[], Awaitable[T]]) -> T:
+        """Run ``function()`` on the platform's loop and return its result here."""
+        if asyncio.get_running_loop() is self.loop:
+            return await function()
+        future = asyncio.run_coroutine_threadsafe(_run(function), self.loop)
+        return await asyncio.wrap_future(future)
+
+    async def run_sync(self, function: Callable[[], T]) -> T:
+        """Run plain ``function()`` on the platform's loop (the agent's state lives there)."""
+
+        async def wrapped() -> T:
+            return function()
+
+        return await self.call(wrapped)
+
+
+async def _run(function: Callable[[], Awaitable[T]]) -> T:
+    return await function()
+
+
+def _refusal(error: Exception, status: int = 409) -> HTTPException:
+    reason = getattr(error, "reason", None) or str(error)
+    return HTTPException(status_code=status, detail={"reason": str(reason), "message": str(error)})
+
+
+async def _json_body(request: Request) -> dict[str, Any]:
+    try:
+        body = await request.json()
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise HTTPException(400, detail={"reason": f"request body is not JSON: {error}"}) from None
+    if not isinstance(body, dict):
+        raise HTTPException(400, detail={"reason": "request body must be a JSON object"})
+    return body
+
+
+def create_app(dashboard: Dashboard) -> FastAPI:
+    """The FastAPI application serving ``dashboard``."""
+    app = FastAPI(title="modbot dashboard", docs_url="/api/docs", redoc_url=None)
+    app.state.dashboard = dashboard
+    agent = dashboard.agent
+    app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
+
+    @app.get("/", include_in_schema=False)
+    async def index() -> FileResponse:
+        return FileResponse(STATIC_DIR / "index.html", headers={"Cache-Control": "no-store"})
+
+    @app.get("/api/snapshot")
+    async def snapshot() -> dict[str, Any]:
+        return await dashboard.run_sync(lambda: _snapshot(dashboard))
+
+    @app.post("/api/bench/{module_id}/{action}")
+    async def bench(module_id: str, action: str) -> dict[str, Any]:
+        cell = dashboard.bench
+        if cell is None:
+            raise HTTPException(404, detail={"reason": "no simulated cell: pull real modules "
+                                             "by hand"})
+        if action not in ("pull", "restore"):
+            raise HTTPException(404, detail={"reason": f"no bench action {action!r}"})
+
+        async def act() -> dict[str, Any]:
+            assert cell is not None
+            try:
+                result = await (cell.pull if action == "pull" else cell.restore)(module_id)
+            except ModbotError as error:
+                raise _refusal(error) from None
+            agent.hub.event("bench", bench=result)
+            return result
+
+        return {"action": action, "module_id": module_id, "bench": await dashboard.call(act)}
+
+    @app.post("/api/task/check")
+    async def check(request: Request) -> dict[str, Any]:
+        body = await _json_body(request)
+        return await dashboard.run_sync(lambda: _check(agent, body))
+
+    @app.post("/api/task/run", status_code=202)
+    async def run(request: Request) -> JSONResponse:
+        body = await _json_body(request)
+
+        def start() -> JSONResponse:
+            verdict = _check(agent, body)
+            if not verdict["runnable"]:
+                return JSONResponse({"sent": False, **verdict}, status_code=422)
+            rows, times = parse_rows(body.get("points"), body.get("times"))
+            try:
+                content = task_request(rows, times, str(body.get("spline", "natural")),
+                                       body.get("controller") or None)
+                agent.start_run(content, times[-1] - times[0])
+            except (ModbotError, ProtocolError) as error:
+                raise _refusal(error) from None
+            return JSONResponse({"sent": True, **verdict}, status_code=202)
+
+        return await dashboard.run_sync(start)
+
+    @app.post("/api/task/{action}")
+    async def leader_action(action: str) -> dict[str, Any]:
+        if action not in ("stop", "home"):
+            raise HTTPException(404, detail={"reason": f"no task action {action!r}"})
+        try:
+            result = await dashboard.call(lambda: agent.ask_leader(action))
+        except ProtocolError as error:
+            raise _refusal(error) from None
+        return {"action": action, "result": result}
+
+    @app.get("/api/modules/{module_id}/control")
+    async def control_status(module_id: str) -> dict[str, Any]:
+        try:
+            result = await dashboard.call(lambda: agent.ask_module(module_id, "status"))
+        except ProtocolError as error:
+            raise _refusal(error, 502) from None
+        return {"module_id": module_id, "status": result}
+
+    @app.post("/api/modules/{module_id}/gains")
+    async def set_gains(module_id: str, request: Request) -> dict[str, Any]:
+        body = await _json_body(request)
+        gains = body.get("gains")
+        if not isinstance(gains, dict) or not gains:
+            raise HTTPException(400, detail={"reason": "'gains' must be an object name → number"})
+        try:
+            result = await dashboard.call(
+                lambda: agent.ask_module(module_id, "set_gains", {"gains": gains})
+            )
+        except ProtocolError as error:
+            raise _refusal(error) from None
+        return {"module_id": module_id, "result": result}
+
+    @app.post("/api/modules/{module_id}/controller")
+    async def set_controller(module_id: str, request: Request) -> dict[str, Any]:
+        body = await _json_body(request)
+        args: dict[str, Any] = {"kind": body.get("kind")}
+        if isinstance(body.get("gains"), dict):
+            args["gains"] = body["gains"]
+        try:
+            result = await dashboard.call(
+                lambda: agent.ask_module(module_id, "set_controller", args)
+            )
+        except ProtocolError as error:
+            raise _refusal(error) from None
+        return {"module_id": module_id, "result": result}
+
+    @app.get("/api/messages")
+    async def messages(
+        protocol: str | None = None, agent_name: str | None = None, limit: int = 500
+    ) -> dict[str, Any]:
+        records = await dashboard.run_sync(
+            lambda: agent.messages.select(protocol or None, agent_name or None, limit)
+        )
+        return {"records": records}
+
+    @app.websocket("/ws")
+    async def websocket(socket: WebSocket) -> None:
+        await socket.accept()
+        client = Client(asyncio.get_running_loop())
+
+        def join() -> None:
+            agent.hub.add(client)
+            agent.hub.send_to(client, "snapshot", snapshot=_snapshot(dashboard))
+
+        await dashboard.run_sync(join)
+        sender = asyncio.create_task(_send_frames(socket, client))
+        try:
+            while True:
+                command = await socket.receive_json()
+                if isinstance(command, dict) and command.get("type") == "pneumatics":
+                    client.pneumatics = bool(command.get("on"))
+        except (WebSocketDisconnect, RuntimeError, json.JSONDecodeError):
+            pass
+        finally:
+            await dashboard.run_sync(lambda: agent.hub.remove(client))
+            client.close()
+            sender.cancel()
+            await asyncio.gather(sender, return_exceptions=True)
+
+    return app
+
+
+async def _send_frames(socket: WebSocket, client: Client) -> None:
+    while True:
+        frame = await client.next_frame()
+        if frame is None:
+            return
+        try:
+            await socket.send_text(frame)
+        except (WebSocketDisconnect, RuntimeError):
+            return
+
+
+def _snapshot(dashboard: Dashboard) -> dict[str, Any]:
+    agent = dashboard.agent
+    return {
+        "robot": agent.robot,
+        "dashboard": agent.name,
+        "platform": agent.platform.name,
+        "time": agent.clock.now(),
+        **agent.view.snapshot(),
+        "messages": agent.messages.select(limit=300),
+        "hub": agent.hub.stats(),
+        "model_problem": agent.recogniser.problem,
+        "bench": dashboard.bench.describe() if dashboard.bench is not None else None,
+    }
+
+
+def _check(agent: DashboardAgent, body: dict[str, Any]) -> dict[str, Any]:
+    model = agent.model()
+    if model is None:
+        raise HTTPException(
+            409,
+            detail={"reason": f"robot {agent.robot} is not configured: no workspace to check "
+                    "the key points against"},
+        )
+    try:
+        return check_task(model, body.get("points"), body.get("times")).to_json()
+    except ModbotError as error:
+        raise HTTPException(400, detail={"reason": str(error)}) from None

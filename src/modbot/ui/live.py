@@ -1,0 +1,112 @@
+"""The case study in real time with the dashboard (`modbot demo --ui`).
+
+The seed's Cartesian robot runs here as a simulated cell on the wall clock (each module's
+1 kHz loop in its own thread, the world in another, `modbot.mechatronic.launch`), every
+module's agents on a platform of their own as on their own computers, and the dashboard on
+the platform of the yellow pages and the leader, as on the PC (Fig. 5.12). Only a simulated
+cell lets the page pull a module out of the chain and put it back (`CellBench`): with real
+modules you pull the module itself.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import Callable
+from pathlib import Path
+
+from modbot.agents import InProcessNetwork, InProcessTransport, MessageTap, Platform, WallClock
+from modbot.agents.yellow_pages import YellowPages
+from modbot.errors import ModbotError
+from modbot.mechatronic import names
+from modbot.mechatronic.cell import SimulatedCell
+from modbot.mechatronic.launch import CellHandle, start_cell
+from modbot.model import load_assembly
+from modbot.model.examples import example_path
+from modbot.ui.model import RobotRecogniser
+from modbot.ui.server import DEFAULT_HOST, DEFAULT_PORT, DashboardServer
+
+_READY_TIMEOUT_S = 20.0
+
+
+class BenchError(ModbotError):
+    """A bench action the simulated cell cannot do (unknown module, already pulled...)."""
+
+
+class CellBench:
+    """What only a simulated cell lets the user do: pull a module out, put it back."""
+
+    def __init__(self, handle: CellHandle) -> None:
+        self.handle = handle
+        self.all_modules = list(handle.cell.module_ids)
+
+    def describe(self) -> dict[str, list[str]]:
+        return {"modules": self.all_modules, "pulled": list(self.handle.cell.detached)}
+
+    async def pull(self, module_id: str) -> dict[str, list[str]]:
+        """Take ``module_id`` out of the chain (its agents power off with it)."""
+        if module_id not in self.handle.modules:
+            raise BenchError(
+                f"module {module_id!r} is not in the robot; in it: {sorted(self.handle.modules)}"
+            )
+        await self.handle.remove_module(module_id)
+        return self.describe()
+
+    async def restore(self, module_id: str) -> dict[str, list[str]]:
+        """Put a pulled module back where it was and power it on."""
+        if module_id not in self.handle.cell.detached:
+            raise BenchError(
+                f"module {module_id!r} was not pulled; pulled: {self.handle.cell.detached}"
+            )
+        await self.handle.restore_module(module_id)
+        return self.describe()
+
+
+async def run_live_demo(
+    *,
+    host: str = DEFAULT_HOST,
+    port: int = DEFAULT_PORT,
+    assembly: str | Path | None = None,
+    controller: str = "ct",
+    on_ready: Callable[[str], None] | None = None,
+    stop: asyncio.Event | None = None,
+) -> None:
+    """Run the robot and serve the dashboard until ``stop`` is set (or Ctrl-C)."""
+    clock = WallClock()
+    network = InProcessNetwork()
+    platform = Platform("pc", InProcessTransport(network), clock, tap=MessageTap(maxlen=2000))
+    await platform.start()
+    await platform.add_agent(YellowPages(names.YELLOW_PAGES, area=names.DEFAULT_LINE))
+    cell = SimulatedCell(load_assembly(assembly or example_path("cartesian_3dof")))
+    handle = await start_cell(
+        cell,
+        clock,
+        platform=platform,
+        network=network,
+        controller=controller,
+        separate_platforms=True,
+    )
+    base, effector = cell.full_assembly.base, cell.full_assembly.effector
+    assert base is not None and effector is not None
+    server = DashboardServer(
+        platform,
+        recogniser=RobotRecogniser(base=base.type, effector=effector.type,
+                                   catalogue=cell.catalogue),
+        host=host,
+        port=port,
+        bench=CellBench(handle),
+    )
+    try:
+        await handle.wait_ready(_READY_TIMEOUT_S)
+        url = await server.start()
+        if on_ready is not None:
+            on_ready(url)
+        waiters: list[asyncio.Future[object]] = [asyncio.ensure_future(server.wait())]
+        if stop is not None:
+            waiters.append(asyncio.ensure_future(stop.wait()))
+        _, pending = await asyncio.wait(waiters, return_when=asyncio.FIRST_COMPLETED)
+        for task in pending:
+            task.cancel()
+    finally:
+        await server.stop()
+        await handle.stop()
+        await platform.stop()

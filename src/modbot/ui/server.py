@@ -1,0 +1,122 @@
+"""Serving the dashboard: its agent joins a running platform, uvicorn serves on the same loop.
+
+Running the web server on the platform's own event loop keeps the agent, the hub and the
+HTTP handlers on one thread (no locks, no hand-offs). The server binds 127.0.0.1 unless
+told otherwise: the dashboard can run the robot, so exposing it is the user's decision.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import socket
+
+import uvicorn
+
+from modbot.agents import Platform
+from modbot.errors import ModbotError
+from modbot.mechatronic import names
+from modbot.ui.agent import DashboardAgent
+from modbot.ui.app import Bench, Dashboard, create_app
+from modbot.ui.hub import Hub
+from modbot.ui.model import RobotRecogniser
+
+logger = logging.getLogger(__name__)
+
+DEFAULT_HOST = "127.0.0.1"
+DEFAULT_PORT = 8765
+_START_TIMEOUT_S = 10.0
+
+
+class ServeError(ModbotError):
+    """The dashboard could not start (port taken, bad host, platform not started)."""
+
+
+class DashboardServer:
+    """The dashboard agent on ``platform`` plus its web server.
+
+    ``await start()`` returns the URL once the port is bound; ``await stop()`` shuts both
+    down. ``port=0`` picks a free port (see ``url`` / ``port`` after `start`).
+    """
+
+    def __init__(
+        self,
+        platform: Platform,
+        *,
+        recogniser: RobotRecogniser | None = None,
+        robot: str = names.DEFAULT_ROBOT,
+        directory: str = names.YELLOW_PAGES,
+        host: str = DEFAULT_HOST,
+        port: int = DEFAULT_PORT,
+        agent_name: str | None = None,
+        max_rate_hz: float = 50.0,
+        bench: Bench | None = None,
+    ) -> None:
+        self.platform = platform
+        self.bench = bench
+        self.host = host
+        self.port = port
+        self.hub = Hub(max_rate_hz=max_rate_hz)
+        self.agent = DashboardAgent(
+            agent_name or f"dashboard.{robot}",
+            robot=robot,
+            directory=directory,
+            hub=self.hub,
+            recogniser=recogniser if recogniser is not None else RobotRecogniser(),
+        )
+        self._server: uvicorn.Server | None = None
+        self._task: asyncio.Task[None] | None = None
+
+    @property
+    def url(self) -> str:
+        host = f"[{self.host}]" if ":" in self.host else self.host
+        return f"http://{host}:{self.port}/"
+
+    async def start(self) -> str:
+        """Add the agent and bind the web server; returns the dashboard's URL."""
+        if not self.platform.started:
+            raise ServeError(f"platform {self.platform.name}: start it before the dashboard")
+        try:
+            listener = socket.create_server((self.host, self.port), family=_family(self.host))
+        except OSError as error:
+            raise ServeError(
+                f"dashboard: cannot listen on {self.host}:{self.port}: {error.strerror or error}"
+            ) from None
+        self.port = int(listener.getsockname()[1])
+        await self.platform.add_agent(self.agent)
+        app = create_app(Dashboard(self.agent, asyncio.get_running_loop(), self.bench))
+        config = uvicorn.Config(
+            app, log_level="warning", lifespan="off", ws="websockets-sansio", access_log=False
+        )
+        server = uvicorn.Server(config)
+        self._server = server
+        self._task = asyncio.create_task(server.serve(sockets=[listener]))
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + _START_TIMEOUT_S
+        while not server.started:
+            if self._task.done() or loop.time() > deadline:
+                await self.stop()
+                raise ServeError(f"dashboard: the web server did not start on {self.url}")
+            await asyncio.sleep(0.01)
+        logger.info("dashboard serving on %s", self.url)
+        return self.url
+
+    async def wait(self) -> None:
+        """Until the web server stops (Ctrl-C, or `stop` from elsewhere)."""
+        if self._task is not None:
+            await asyncio.shield(self._task)
+
+    async def stop(self) -> None:
+        """Stop the web server and remove the agent from the platform."""
+        if self._server is not None:
+            self._server.should_exit = True
+        if self._task is not None:
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._task
+            self._task = None
+        await self.agent.delete()
+
+
+def _family(host: str) -> socket.AddressFamily:
+    return socket.AF_INET6 if ":" in host else socket.AF_INET

@@ -1,0 +1,144 @@
+"""The task form: key points and times as the user typed them, checked before anything runs.
+
+The browser sends what is in the key-point table; every row is checked here against the
+recognised robot's own workspace test (`Robot.contains`), so a point the robot cannot
+reach is flagged in its row with the joint, the module and by how much — and the task is
+not sent to the leader at all. All rows are checked, not only up to the first bad one, so
+the user sees everything to fix at once.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from modbot.errors import ModbotError
+from modbot.model import Robot
+
+SPLINES = ("natural", "clamped")
+
+
+class TaskError(ModbotError):
+    """A task form that cannot be run; the message names the row or field at fault."""
+
+
+@dataclass(frozen=True)
+class PointVerdict:
+    """One row of the key-point table: inside the workspace, or why not."""
+
+    index: int
+    point: tuple[float, float, float]
+    time: float
+    inside: bool
+    reason: str = ""
+    violations: tuple[dict[str, Any], ...] = ()
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "index": self.index,
+            "point": list(self.point),
+            "time": self.time,
+            "inside": self.inside,
+            "reason": self.reason,
+            "violations": list(self.violations),
+        }
+
+
+@dataclass(frozen=True)
+class TaskCheck:
+    """The whole table's verdict; ``problems`` are table-level faults (times, counts)."""
+
+    points: tuple[PointVerdict, ...]
+    problems: tuple[str, ...] = field(default=())
+
+    @property
+    def runnable(self) -> bool:
+        return not self.problems and all(p.inside for p in self.points)
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "runnable": self.runnable,
+            "points": [p.to_json() for p in self.points],
+            "problems": list(self.problems),
+        }
+
+
+def _number(value: Any, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise TaskError(f"{where}: expected a finite number, got {value!r}")
+    return float(value)
+
+
+def parse_rows(points: Any, times: Any) -> tuple[list[tuple[float, float, float]], list[float]]:
+    """Key points (rows of x, y, z in m) and knot times (s) from JSON; raises `TaskError`."""
+    if not isinstance(points, list) or not isinstance(times, list):
+        raise TaskError("task: 'points' and 'times' must be lists")
+    if len(points) != len(times):
+        raise TaskError(f"task: {len(points)} key points but {len(times)} times")
+    rows = []
+    for index, point in enumerate(points):
+        if not isinstance(point, list) or len(point) != 3:
+            raise TaskError(f"key point {index}: expected [x, y, z] in metres, got {point!r}")
+        x, y, z = (
+            _number(c, f"key point {index} {axis}") for c, axis in zip(point, "xyz", strict=True)
+        )
+        rows.append((x, y, z))
+    knots = [_number(t, f"key point {index} time") for index, t in enumerate(times)]
+    return rows, knots
+
+
+def check_task(robot: Robot, points: Any, times: Any) -> TaskCheck:
+    """Every row against the workspace and the times against each other."""
+    rows, knots = parse_rows(points, times)
+    problems = []
+    if len(rows) < 2:
+        problems.append(f"a trajectory needs at least 2 key points, the table has {len(rows)}")
+    for index in range(1, len(knots)):
+        if not knots[index] > knots[index - 1]:
+            problems.append(
+                f"key point {index}: time {knots[index]:g} s must be later than the previous "
+                f"point's {knots[index - 1]:g} s"
+            )
+    verdicts = []
+    for index, (point, time) in enumerate(zip(rows, knots, strict=True)):
+        containment = robot.contains(point)
+        verdicts.append(
+            PointVerdict(
+                index,
+                point,
+                time,
+                containment.inside,
+                "" if containment.inside else str(containment),
+                tuple(
+                    {
+                        "joint": v.joint + 1,
+                        "module_id": v.module_id,
+                        "value": float(v.value),
+                        "limit": float(v.limit),
+                        "excess_m": float(v.excess),
+                    }
+                    for v in containment.violations
+                ),
+            )
+        )
+    return TaskCheck(tuple(verdicts), tuple(problems))
+
+
+def task_request(
+    points: list[tuple[float, float, float]],
+    times: list[float],
+    spline: str,
+    controller: str | None,
+) -> dict[str, Any]:
+    """The content of the leader's ``follow`` request for a checked table."""
+    if spline not in SPLINES:
+        raise TaskError(f"trajectory type {spline!r}: expected one of {', '.join(SPLINES)}")
+    content: dict[str, Any] = {
+        "points": [list(p) for p in points],
+        "times": list(times),
+        "spline": spline,
+    }
+    if controller:
+        content["controller"] = controller
+    return content
