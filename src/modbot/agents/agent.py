@@ -399,9 +399,7 @@ class Agent:
         (all `ProtocolError`s naming the receiver, action and reason). ``timeout`` bounds
         the whole exchange, including the action's own duration after ``agree``.
         """
-        return _request.request(
-            self, receiver, action, args, timeout=timeout, ontology=ontology
-        )
+        return _request.request(self, receiver, action, args, timeout=timeout, ontology=ontology)
 
     async def contract_net(
         self,

@@ -1,22 +1,23 @@
 """The one wire encoding of an ACL message: a UTF-8 JSON object checked against a schema.
 
-Field names are FIPA's (``conversation-id``, ``reply-with``...). Decoding validates the
-whole object with pydantic (unknown fields and unknown performatives are errors), so a
-malformed message is rejected in one place with a message naming the bad field. When the
+Field names are FIPA's (``conversation-id``, ``reply-with``...). Decoding parses with
+pydantic-core's JSON parser and checks every field's type (unknown fields and unknown
+performatives are errors), so a malformed message is rejected in one place with a message
+naming the bad field. (A pydantic model did the same checks at 6× the cost; this sits on
+the hot path of every remote message.) When the
 sender can still be read, `MalformedMessage` carries it so the platform can answer
 ``not-understood``.
 """
 
 from __future__ import annotations
 
-import json
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+import pydantic_core
 
 from modbot.agents.aid import AgentId
 from modbot.agents.errors import InvalidAgentId, MessageError
-from modbot.agents.message import AclMessage, JSONValue, Performative, check_json_content
+from modbot.agents.message import AclMessage, Performative, check_json_content
 
 #: Version of the envelope; bumped on incompatible changes.
 WIRE_VERSION = 1
@@ -41,22 +42,27 @@ class MalformedMessage(MessageError):
         self.protocol = protocol
 
 
-class _WireMessage(BaseModel):
-    model_config = ConfigDict(extra="forbid", populate_by_name=True, frozen=True)
-
-    acl: int = Field(ge=WIRE_VERSION, le=WIRE_VERSION)
-    performative: Performative
-    sender: str
-    receivers: list[str] = Field(min_length=1)
-    content: JSONValue = None
-    language: str | None = None
-    ontology: str | None = None
-    protocol: str | None = None
-    conversation_id: str | None = Field(default=None, alias="conversation-id")
-    reply_with: str | None = Field(default=None, alias="reply-with")
-    in_reply_to: str | None = Field(default=None, alias="in-reply-to")
-    reply_by: float | None = Field(default=None, alias="reply-by")
-    reply_to: list[str] = Field(default_factory=list, alias="reply-to")
+_OPTIONAL_TEXT = (
+    "language",
+    "ontology",
+    "protocol",
+    "conversation-id",
+    "reply-with",
+    "in-reply-to",
+)
+_FIELDS = frozenset(
+    (
+        "acl",
+        "performative",
+        "sender",
+        "receivers",
+        "content",
+        "reply-by",
+        "reply-to",
+        *_OPTIONAL_TEXT,
+    )
+)
+_PERFORMATIVES = {p.value: p for p in Performative}
 
 
 def message_to_dict(message: AclMessage) -> dict[str, Any]:
@@ -92,50 +98,66 @@ def encode_message(message: AclMessage, *, check: bool = True) -> bytes:
     """
     if check:
         check_json_content(message.content, f"message {message.describe()}: content")
-    return json.dumps(message_to_dict(message), separators=(",", ":")).encode()
+    return pydantic_core.to_json(message_to_dict(message))
 
 
 def decode_message(data: bytes) -> AclMessage:
     """The message in ``data``; raises `MalformedMessage` naming what is wrong."""
     try:
-        wire = _WireMessage.model_validate_json(data)
-    except ValidationError as error:
-        raise _malformed(data, _explain(error)) from None
+        wire = pydantic_core.from_json(data)
+    except ValueError as error:
+        raise MalformedMessage(f"malformed ACL message: not JSON ({error})") from None
+    if type(wire) is not dict:
+        raise MalformedMessage("malformed ACL message: expected a JSON object")
     try:
-        return AclMessage(
-            wire.performative,
-            AgentId(wire.sender),
-            tuple(AgentId(r) for r in wire.receivers),
-            wire.content,
-            language=wire.language,
-            ontology=wire.ontology,
-            protocol=wire.protocol,
-            conversation_id=wire.conversation_id,
-            reply_with=wire.reply_with,
-            in_reply_to=wire.in_reply_to,
-            reply_by=wire.reply_by,
-            reply_to=tuple(AgentId(r) for r in wire.reply_to),
-        )
-    except InvalidAgentId as error:
-        raise _malformed(data, str(error)) from None
+        return _from_wire(wire)
+    except (MessageError, InvalidAgentId) as error:
+        raise _malformed(wire, f"malformed ACL message: {error}") from None
 
 
-def _explain(error: ValidationError) -> str:
-    parts = []
-    for item in error.errors()[:3]:
-        where = ".".join(str(p) for p in item["loc"]) or "message"
-        parts.append(f"{where}: {item['msg']}")
-    return "malformed ACL message: " + "; ".join(parts)
+def _from_wire(wire: dict[str, Any]) -> AclMessage:
+    unknown = wire.keys() - _FIELDS
+    if unknown:
+        raise MessageError(f"unknown fields {sorted(unknown)}")
+    if wire.get("acl") != WIRE_VERSION:
+        raise MessageError(f"acl: version {wire.get('acl')!r}, expected {WIRE_VERSION}")
+    act = _PERFORMATIVES.get(wire.get("performative"))  # type: ignore[arg-type]
+    if act is None:
+        raise MessageError(f"performative: {wire.get('performative')!r} is not a FIPA act")
+    sender = wire.get("sender")
+    receivers = wire.get("receivers")
+    if type(sender) is not str:
+        raise MessageError("sender: expected an agent name")
+    if type(receivers) is not list or not receivers or any(type(r) is not str for r in receivers):
+        raise MessageError("receivers: expected a non-empty list of agent names")
+    for key in _OPTIONAL_TEXT:
+        value = wire.get(key)
+        if value is not None and type(value) is not str:
+            raise MessageError(f"{key}: expected a string, got {value!r}")
+    reply_by = wire.get("reply-by")
+    if reply_by is not None and type(reply_by) not in (int, float):
+        raise MessageError(f"reply-by: expected a time in seconds, got {reply_by!r}")
+    reply_to = wire.get("reply-to", [])
+    if type(reply_to) is not list or any(type(r) is not str for r in reply_to):
+        raise MessageError("reply-to: expected a list of agent names")
+    return AclMessage(
+        act,
+        AgentId(sender),
+        tuple(AgentId(r) for r in receivers),
+        wire.get("content"),
+        language=wire.get("language"),
+        ontology=wire.get("ontology"),
+        protocol=wire.get("protocol"),
+        conversation_id=wire.get("conversation-id"),
+        reply_with=wire.get("reply-with"),
+        in_reply_to=wire.get("in-reply-to"),
+        reply_by=float(reply_by) if reply_by is not None else None,
+        reply_to=tuple(AgentId(r) for r in reply_to),
+    )
 
 
-def _malformed(data: bytes, reason: str) -> MalformedMessage:
+def _malformed(raw: dict[str, Any], reason: str) -> MalformedMessage:
     """Salvage the reply fields of a bad message so its sender can be told."""
-    try:
-        raw = json.loads(data)
-    except (ValueError, UnicodeDecodeError):
-        return MalformedMessage(reason)
-    if not isinstance(raw, dict):
-        return MalformedMessage(reason)
     try:
         sender = AgentId(raw["sender"]) if isinstance(raw.get("sender"), str) else None
     except InvalidAgentId:

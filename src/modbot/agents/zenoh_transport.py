@@ -14,8 +14,8 @@ register in the yellow pages nor make an agent act. A liveliness token vanishing
 counts as a leave once a liveliness query confirms no such token is left, so a rogue
 cannot fake a leave by declaring and dropping a token of the same name.
 
-Zenoh callbacks run on Zenoh's threads; they only check the tag, copy the bytes and hand
-them to the event loop with ``call_soon_threadsafe`` — a slow agent never stalls Zenoh.
+Zenoh callbacks run on Zenoh's network threads; they only check the tag, copy the bytes and
+hand them to the event loop with ``call_soon_threadsafe`` — a slow agent never stalls Zenoh.
 
 Configuration is built in code (`zenoh_config`): peer or client mode, ``tcp/127.0.0.1``
 endpoints, multicast scouting **off** unless ``scout=True`` (for LANs; Zenoh's stock
@@ -32,6 +32,7 @@ import logging
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
+import pydantic_core
 import zenoh
 
 from modbot.agents.aid import AgentId
@@ -78,6 +79,15 @@ def zenoh_config(
     config.insert_json5("scouting/multicast/enabled", json.dumps(scout))
     config.insert_json5("transport/link/tx/lease", json.dumps(lease_ms))
     return config
+
+
+def _direct(callback: Callable[[zenoh.Sample], None]) -> Any:
+    """Run ``callback`` on Zenoh's own network thread instead of a relay Python thread.
+
+    Our callbacks only check a tag and hand bytes to the event loop (microseconds), and the
+    relay thread costs a second thread switch per message (≈0.1 ms measured here).
+    """
+    return zenoh.handlers.Callback(callback, indirect=False)
 
 
 class ZenohTransport(Transport):
@@ -173,7 +183,7 @@ class ZenohTransport(Transport):
                 return
             self._call_in_loop(self._on_message, agent, payload)
 
-        subscriber = session.declare_subscriber(key, on_sample)
+        subscriber = session.declare_subscriber(key, _direct(on_sample))
         token = session.liveliness().declare_token(self._alive_key(agent.name))
         self._inboxes[agent.name] = (subscriber, token)
 
@@ -231,7 +241,10 @@ class ZenohTransport(Transport):
             if not any(r.ok is not None for r in replies):
                 self._call_in_loop(self._gone, name)
 
-        session.liveliness().get(key, zenoh.handlers.Callback(replies.append, settle), timeout=1.0)
+        with contextlib.suppress(zenoh.ZError):  # the session closed meanwhile
+            session.liveliness().get(
+                key, zenoh.handlers.Callback(replies.append, settle), timeout=1.0
+            )
 
     def _gone(self, name: str) -> None:
         self.remote_agents.discard(name)
@@ -247,7 +260,7 @@ class ZenohTransport(Transport):
     def publish(self, topic: str, value: JSONValue) -> None:
         session = self._require_session()
         key = f"{self.namespace}/topic/{topic}"
-        payload = json.dumps(value, separators=(",", ":")).encode()
+        payload = pydantic_core.to_json(value)
         publisher = self._publishers.get(key)
         if publisher is None:
             check_topic(topic)
@@ -269,14 +282,14 @@ class ZenohTransport(Transport):
                 self.counters["topic_rejected"] += 1
                 return
             try:
-                value = json.loads(payload)
+                value = pydantic_core.from_json(payload)
             except ValueError:
                 self.counters["topic_rejected"] += 1
                 return
             self._call_in_loop(subscription.push, key[len(prefix) :], value)
 
         self._topic_subscribers[id(subscription)] = session.declare_subscriber(
-            prefix + pattern, on_sample
+            prefix + pattern, _direct(on_sample)
         )
         return subscription
 
