@@ -14,7 +14,7 @@ cell's world as the last participant (deterministic); on the wall clock every mo
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 from modbot.agents import Clock, InProcessNetwork, InProcessTransport, Platform
@@ -192,13 +192,15 @@ async def start_cell(
     lease: float = 1.0,
     leader_options: dict[str, object] | None = None,
     start_modules: bool = True,
+    zero_positions: Mapping[str, float] | None = None,
 ) -> CellHandle:
     """Start a robot's agents for ``cell`` on ``clock``; returns once every module is up.
 
     Without ``platform`` a platform named after the robot is started with a yellow-pages
     agent for the line; pass one (already started, with the yellow pages) to put several
     robots on one platform, and a shared ``scheduler`` to tick them all in one schedule.
-    The base and effector types the leader assumes are the cell's.
+    The base and effector types the leader assumes are the cell's. ``zero_positions``
+    overrides modules' zero (by module id).
     """
     network = network if network is not None else InProcessNetwork()
     if platform is None:
@@ -241,8 +243,9 @@ async def start_cell(
         physics_thread=physics_thread,
     )
     if start_modules:
+        zeros = zero_positions or {}
         for module_id in cell.module_ids:
-            await handle.start_module(module_id)
+            await handle.start_module(module_id, zero_position=zeros.get(module_id))
     return handle
 
 

@@ -530,14 +530,7 @@ class CoalitionLeader(Agent):
         key_points = np.asarray(points, dtype=float)
         if key_points.ndim != 2 or key_points.shape[1] != 3:
             raise TaskFailed(f"points must be rows of (x, y, z), got shape {key_points.shape}")
-        rejected = validate_key_points(robot, key_points)
-        if rejected:
-            details = "; ".join(r.describe() for r in rejected)
-            raise TaskFailed(
-                f"{len(rejected)} key point(s) outside the workspace of robot "
-                f"{self.robot_name!r}: {details}",
-                {"rejected_points": [_jsonable(r.as_dict()) for r in rejected]},
-            )
+        self._refuse_outside(robot, key_points)
         if controller is not None and controller != self.controller_kind:
             if controller not in CONTROLLER_KINDS:
                 raise TaskFailed(
@@ -557,17 +550,47 @@ class CoalitionLeader(Agent):
             "results": results,
         }
 
+    def _refuse_outside(self, robot: Robot, points: np.ndarray) -> None:
+        """Fail naming every key point the robot cannot reach, and why.
+
+        `validate_key_points` names the joints whose limits a point needs beyond; a point
+        off the reachable set of a robot with fewer than three joints needs no joint beyond
+        its limits and is reported with its distance to the nearest reachable point
+        (``joint``/``module_id`` null, ``excess_m`` that distance).
+        """
+        rejected = [_jsonable(r.as_dict()) for r in validate_key_points(robot, points)]
+        reasons = [r.describe() for r in validate_key_points(robot, points)]
+        named = {int(r["index"]) for r in rejected}
+        for index, point in enumerate(points):
+            if index in named:
+                continue
+            containment = robot.contains(point)
+            if not containment.inside:
+                rejected.append(
+                    {
+                        "index": index,
+                        "point": [float(c) for c in point],
+                        "joint": None,
+                        "module_id": None,
+                        "value": None,
+                        "limit": None,
+                        "excess_m": float(containment.distance),
+                    }
+                )
+                reasons.append(f"point {index}: {containment}")
+        if rejected:
+            raise TaskFailed(
+                f"{len(rejected)} key point(s) outside the workspace of robot "
+                f"{self.robot_name!r}: {'; '.join(reasons)}",
+                {"rejected_points": rejected},
+            )
+
     async def _move_to(
         self, x: float, y: float, z: float, duration: float | None
     ) -> dict[str, JSONValue]:
         robot = self._require_ready()
         target = np.array([x, y, z], dtype=float)
-        rejected = validate_key_points(robot, target[None, :])
-        if rejected:
-            raise TaskFailed(
-                "; ".join(r.describe() for r in rejected),
-                {"rejected_points": [_jsonable(r.as_dict()) for r in rejected]},
-            )
+        self._refuse_outside(robot, target[None, :])
         q_now = self.joint_positions()
         q_target = np.asarray(robot.ik(target, q0=q_now).q, dtype=float)
         plan = self._joint_move(robot, q_now, q_target, duration)
