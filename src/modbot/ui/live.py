@@ -12,9 +12,17 @@ from __future__ import annotations
 
 import asyncio
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
-from modbot.agents import InProcessNetwork, InProcessTransport, MessageTap, Platform, WallClock
+from modbot.agents import (
+    Clock,
+    InProcessNetwork,
+    InProcessTransport,
+    MessageTap,
+    Platform,
+    WallClock,
+)
 from modbot.agents.yellow_pages import YellowPages
 from modbot.errors import ModbotError
 from modbot.mechatronic import names
@@ -61,17 +69,31 @@ class CellBench:
         return self.describe()
 
 
-async def run_live_demo(
+@dataclass
+class LiveRobot:
+    """A robot running here for the dashboard: the PC's platform, the cell, the bench."""
+
+    platform: Platform
+    handle: CellHandle
+    recogniser: RobotRecogniser
+    bench: CellBench
+
+    async def stop(self) -> None:
+        await self.handle.stop()
+        await self.platform.stop()
+
+
+async def start_live_robot(
+    clock: Clock,
     *,
-    host: str = DEFAULT_HOST,
-    port: int = DEFAULT_PORT,
     assembly: str | Path | None = None,
     controller: str = "ct",
-    on_ready: Callable[[str], None] | None = None,
-    stop: asyncio.Event | None = None,
-) -> None:
-    """Run the robot and serve the dashboard until ``stop`` is set (or Ctrl-C)."""
-    clock = WallClock()
+) -> LiveRobot:
+    """Start the robot's agents on ``clock`` and wait until the leader configured it.
+
+    The PC's platform (yellow pages, leader, and the dashboard to come) records every
+    message in a tap; each module's agents run on a platform of their own.
+    """
     network = InProcessNetwork()
     platform = Platform("pc", InProcessTransport(network), clock, tap=MessageTap(maxlen=2000))
     await platform.start()
@@ -87,16 +109,31 @@ async def run_live_demo(
     )
     base, effector = cell.full_assembly.base, cell.full_assembly.effector
     assert base is not None and effector is not None
-    server = DashboardServer(
-        platform,
-        recogniser=RobotRecogniser(base=base.type, effector=effector.type,
-                                   catalogue=cell.catalogue),
-        host=host,
-        port=port,
-        bench=CellBench(handle),
-    )
+    recogniser = RobotRecogniser(base=base.type, effector=effector.type, catalogue=cell.catalogue)
+    robot = LiveRobot(platform, handle, recogniser, CellBench(handle))
     try:
         await handle.wait_ready(_READY_TIMEOUT_S)
+    except BaseException:
+        await robot.stop()
+        raise
+    return robot
+
+
+async def run_live_demo(
+    *,
+    host: str = DEFAULT_HOST,
+    port: int = DEFAULT_PORT,
+    assembly: str | Path | None = None,
+    controller: str = "ct",
+    on_ready: Callable[[str], None] | None = None,
+    stop: asyncio.Event | None = None,
+) -> None:
+    """Run the robot in real time and serve the dashboard until ``stop`` is set (or Ctrl-C)."""
+    robot = await start_live_robot(WallClock(), assembly=assembly, controller=controller)
+    server = DashboardServer(
+        robot.platform, recogniser=robot.recogniser, host=host, port=port, bench=robot.bench
+    )
+    try:
         url = await server.start()
         if on_ready is not None:
             on_ready(url)
@@ -108,5 +145,4 @@ async def run_live_demo(
             task.cancel()
     finally:
         await server.stop()
-        await handle.stop()
-        await platform.stop()
+        await robot.stop()
