@@ -1,43 +1,70 @@
-"""`modbot demo` runs the model part of the case study (until the agents run all of it)."""
+"""`modbot demo` runs the case study through the robot's agents, on simulated time."""
 
 from __future__ import annotations
 
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
 from modbot.cli import main
+from modbot.mechatronic.recorder import load_telemetry
 
 
-def test_demo_checks_table_5_1(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["demo"]) == 0
+def test_demo_prints_the_chain_the_dh_table_the_p4_rejection_and_the_tracking(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    assert main(["demo", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "cartesian (PPP)" in out
+    assert "Denavit-Hartenberg" in out
     for name in ("P0", "P1", "P2", "P3"):
         assert f"{name} (" in out
     p4 = next(line for line in out.splitlines() if line.strip().startswith("P4"))
     assert "REJECTED" in p4
     for module in ("z", "x", "y"):
         assert f"(module {module}) needs 0.3200 m, limit 0.3000 m, 20.0 mm beyond" in p4
+    lines = out.splitlines()
+    header = next(i for i, line in enumerate(lines) if line.startswith("joint  module  RMS"))
+    rows = [line.split() for line in lines[header + 1 : header + 4]]
+    tracking = {row[1]: float(row[2]) for row in rows}
+    assert set(tracking) == {"z", "x", "y"}
+    assert all(0 < rms < 1.0 for rms in tracking.values())  # mm
+    for module in ("z", "x", "y"):
+        assert any(p.name.endswith(f"_{module}_ct.png") for p in tmp_path.iterdir())
 
 
-def test_demo_json(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["demo", "--json"]) == 0
-    result = json.loads(capsys.readouterr().out)
-    verdicts = {p["name"]: p["inside"] for p in result["key_points"]}
-    assert verdicts == {"P0": True, "P1": True, "P2": True, "P3": True, "P4": False}
-    p4 = result["key_points"][-1]
-    assert [v["module"] for v in p4["violations"]] == ["z", "x", "y"]
-    assert all(v["excess"] == pytest.approx(0.02) for v in p4["violations"])
-    assert result["robot"]["geometry"] == "cartesian"
+def test_demo_json_is_deterministic_for_a_seed_and_writes_a_loadable_record(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    reports = []
+    for run in ("a", "b"):
+        assert main(["demo", "--json", "--seed", "3", "--out", str(tmp_path / run)]) == 0
+        reports.append(json.loads(capsys.readouterr().out))
+    first, second = reports
+    assert first["joints"] == second["joints"]
+    for key in ("configuration_ms", "geometry", "dh", "rejected_points", "joints"):
+        assert key in first
+    assert first["geometry"] == "cartesian"
+    assert [r["module_id"] for r in first["rejected_points"]] == ["z", "x", "y"]
+    assert {r["index"] for r in first["rejected_points"]} == {4}
+    assert [j["module_id"] for j in first["joints"]] == ["z", "x", "y"]
+    for joint in first["joints"]:
+        assert set(joint) >= {"rms_error_m", "max_error_m", "final_error_m", "end_stop_hits"}
+        assert joint["samples"] == pytest.approx(first["duration_s"] * 1000, abs=2)
+    samples = load_telemetry(first["telemetry"]["path"])
+    assert len(samples) == first["telemetry"]["rows"] > 3 * 100 * first["duration_s"]
+    assert {s.module_id for s in samples} == {"z", "x", "y"}
 
 
-def test_demo_runs_as_a_module_from_another_directory(tmp_path) -> None:
+def test_demo_runs_as_a_module_from_another_directory(tmp_path: Path) -> None:
     completed = subprocess.run(
         [sys.executable, "-m", "modbot", "demo", "--json"],
         cwd=tmp_path, capture_output=True, text=True, timeout=120, check=False,
     )
     assert completed.returncode == 0, completed.stderr
-    assert json.loads(completed.stdout)["key_points"][4]["inside"] is False
+    report = json.loads(completed.stdout)
+    assert report["rejected_points"][0]["point"] == [0.32, 0.32, 0.32]
+    assert (tmp_path / "out" / "demo" / "telemetry.csv").is_file()

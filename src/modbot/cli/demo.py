@@ -1,84 +1,114 @@
-"""`modbot demo`: the model part of the seed's case study, until the robot's agents run it.
+"""`modbot demo`: the seed's case study end to end, through the robot's agents.
 
-Loads the Cartesian example (Fig. 3.2), shows what structure recognition made of it (chain,
-DH table, geometry, limits) and checks the key points of Table 5.1 against the workspace:
-P0–P3 are inside, P4 = (0.32, 0.32, 0.32) needs 320 mm on every joint and is rejected.
+Everything runs in one process on simulated time: the modules of the Cartesian example
+(Fig. 3.2) start and register, the coalition leader recognises the robot (chain, DH table,
+geometry), the Table 5.1 key points are submitted and refused because P4 = (0.32, 0.32,
+0.32) needs 320 mm on every 300 mm joint, the runnable variant (P4 → (0.28, 0.28, 0.28),
+`examples/case_study_variant.csv`) is followed with the computed-torque controller against
+a world with a payload and friction the controllers are not told of, and the per-joint
+tracking results, figures and a telemetry record (CSV) are written to ``--out``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 from typing import Any
-
-# Seed Table 5.1, metres.
-KEY_POINTS: tuple[tuple[str, tuple[float, float, float]], ...] = (
-    ("P0", (0.12, 0.1, 0.0)),
-    ("P1", (0.0942, 0.098, 0.0567)),
-    ("P2", (0.1542, 0.1467, 0.193)),
-    ("P3", (0.3, 0.1028, 0.2999)),
-    ("P4", (0.32, 0.32, 0.32)),
-)
 
 
 def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
         "demo",
-        help="run the case study: recognise the Cartesian robot, check the key points",
-        description="Recognise the seed's Cartesian robot from examples/cartesian_3dof.toml "
-        "and check the key points of its Table 5.1 against the workspace.",
+        help="run the case study through the robot's agents (simulated time)",
+        description="Start the modules' agents and the coalition leader of the seed's "
+        "Cartesian robot, let it recognise itself, check Table 5.1 (P4 is refused), run the "
+        "variant and report the tracking per joint, with figures and a telemetry record.",
+    )
+    parser.add_argument(
+        "--points", metavar="CSV", help="key points x, y, z, t (default: the Table 5.1 variant)"
+    )
+    parser.add_argument("--controller", choices=("pid", "pva", "smc", "ct"), default="ct")
+    parser.add_argument("--seed", type=int, default=0, help="sensor noise seed (default 0)")
+    parser.add_argument(
+        "--out", metavar="DIR", default="out/demo", help="figures and telemetry (default out/demo)"
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--ui", action="store_true",
+                        help="run the robot in real time and serve the web dashboard until stopped")
+    parser.add_argument("--host", default="127.0.0.1", help="with --ui: address to bind")
+    parser.add_argument("--port", type=int, default=8765, help="with --ui: port to bind")
     parser.set_defaults(func=run)
 
 
-def case_study() -> dict[str, Any]:
-    """The demo's findings as plain data."""
-    from modbot.model import load
-    from modbot.model.examples import example_path
-    from modbot.model.summary import describe
-
-    path = example_path("cartesian_3dof")
-    robot = load(path)
-    points = []
-    for name, point in KEY_POINTS:
-        containment = robot.contains(point)
-        entry: dict[str, Any] = {"name": name, "point": list(point),
-                                 "inside": containment.inside, "verdict": str(containment)}
-        if containment.inside:
-            result = robot.ik(point)
-            entry["q"] = [float(v) for v in result.q]
-        else:
-            entry["violations"] = [
-                {"joint": v.joint + 1, "module": v.module_id, "value": v.value,
-                 "limit": v.limit, "excess": v.excess}
-                for v in containment.violations
-            ]
-        points.append(entry)
-    return {"assembly": str(path), "robot": describe(robot), "key_points": points}
-
-
 def run(args: argparse.Namespace) -> int:
-    from modbot.cli.inspect import format_summary
+    if args.ui:
+        from modbot.ui.live import serve_demo
 
-    result = case_study()
+        return serve_demo(args.host, args.port, controller=args.controller)
+    from modbot.mechatronic.demo import DemoOptions, run_demo
+
+    options = DemoOptions(
+        points=Path(args.points) if args.points else None,
+        controller=args.controller,
+        seed=args.seed,
+        out=Path(args.out),
+    )
+    report = run_demo(options)
     if args.json:
-        print(json.dumps(result))
+        report.pop("summary", None)
+        print(json.dumps(report))
         return 0
-    print(f"modbot demo: the seed's Cartesian case study ({result['assembly']})\n")
-    print(format_summary(result["robot"]))
-    print("\nkey points (Table 5.1) against the workspace:")
-    for entry in result["key_points"]:
-        x, y, z = entry["point"]
-        where = f"{entry['name']} ({x:.4f}, {y:.4f}, {z:.4f})"
-        if entry["inside"]:
-            q = ", ".join(f"{v:.4f}" for v in entry["q"])
-            print(f"  {where}: inside, q = ({q}) m")
-        else:
-            reasons = "; ".join(
-                f"joint {v['joint']} (module {v['module']}) needs {v['value']:.4f} m, "
-                f"limit {v['limit']:.4f} m, {v['excess'] * 1000:.1f} mm beyond"
-                for v in entry["violations"]
-            )
-            print(f"  {where}: REJECTED, {reasons}")
+    _print(report)
     return 0
+
+
+def _print(report: dict[str, Any]) -> None:
+    from modbot.cli.inspect import format_summary
+    from modbot.motion.keypoints import table_5_1
+
+    print(
+        f"modbot demo: the seed's Cartesian case study through its agents "
+        f"(seed {report['seed']}, simulated time)\n"
+    )
+    modules = [part["id"] for part in report["chain"] if part["part"] == "module"]
+    print(
+        f"{len(modules)} modules registered ({', '.join(modules)}); the leader recognised "
+        f"the robot in {report['configuration_ms']:.1f} ms:\n"
+    )
+    print(format_summary(report["summary"]))
+    print("\nkey points (Table 5.1) submitted to the robot:")
+    by_point: dict[int, list[dict[str, Any]]] = {}
+    for rejected in report["rejected_points"]:
+        by_point.setdefault(rejected["index"], []).append(rejected)
+    table = table_5_1()
+    for index, point in enumerate(table.points):
+        x, y, z = point
+        where = f"P{index} ({x:.4f}, {y:.4f}, {z:.4f})"
+        if index not in by_point:
+            print(f"  {where}: inside")
+            continue
+        reasons = "; ".join(
+            f"joint {r['joint'] + 1} (module {r['module_id']}) needs {r['value']:.4f} m, "
+            f"limit {r['limit']:.4f} m, {r['excess_m'] * 1000:.1f} mm beyond"
+            for r in by_point[index]
+        )
+        print(f"  {where}: REJECTED, {reasons}")
+    mismatch = report["mismatch"]
+    print(
+        f"\nthe robot refused the task; running the variant {report['points']} instead: "
+        f"{report['controller']} control, {report['duration_s']:.4g} s, world mismatch "
+        f"payload {mismatch['payload_kg']:g} kg, friction ×{mismatch['friction_scale']:g}"
+    )
+    print("joint  module  RMS (mm)  max (mm)  final (mm)  peak valve (V)  end-stop hits")
+    for j in report["joints"]:
+        print(
+            f"{j['joint'] + 1:>5}  {j['module_id']:>6}  {j['rms_error_m'] * 1e3:8.3f}  "
+            f"{j['max_error_m'] * 1e3:8.3f}  {j['final_error_m'] * 1e3:10.3f}  "
+            f"{j.get('peak_valve_offset_v', 0.0):14.2f}  {j['end_stop_hits']:13d}"
+        )
+    telemetry = report.get("telemetry")
+    if telemetry:
+        print(f"wrote {telemetry['path']} ({telemetry['rows']} samples)")
+    for path in report.get("plots", []):
+        print(f"wrote {path}")

@@ -364,15 +364,24 @@ class CoalitionLeader(Agent):
                 del self.lost[module_id]
                 self.spawn(self.reconfigure(), name="re-configure: a module speaks again")
 
-    def joint_positions(self) -> np.ndarray:
-        """The configured joints' latest measured positions (base to tip)."""
-        missing = [m for m in self.chain if m not in self.latest]
-        if missing:
-            raise TaskFailed(
-                f"robot {self.robot_name!r}: no telemetry yet from module(s) {missing}",
-                {"modules": missing},
-            )
-        return np.array([float(self.latest[m]["position"]) for m in self.chain])
+    async def joint_positions(self) -> np.ndarray:
+        """The configured joints' latest measured positions (base to tip).
+
+        Right after configuration the first samples may still be on their way: wait for
+        them up to the telemetry timeout.
+        """
+        deadline = self.clock.now() + self.telemetry_timeout_s
+        while True:
+            missing = [m for m in self.chain if m not in self.latest]
+            if not missing:
+                return np.array([float(self.latest[m]["position"]) for m in self.chain])
+            if self.clock.now() >= deadline:
+                raise TaskFailed(
+                    f"robot {self.robot_name!r}: no telemetry from module(s) {missing} "
+                    f"within {self.telemetry_timeout_s} s",
+                    {"modules": missing},
+                )
+            await self.clock.sleep(_SUPERVISION_PERIOD_S / 4)
 
     # -- status -----------------------------------------------------------------------------
     def robot_status(self) -> RobotStatus:
@@ -542,8 +551,9 @@ class CoalitionLeader(Agent):
             robot, key_points, times=times, spline=spline, rescale=rescale  # type: ignore[arg-type]
         )
         approached = await self._approach(robot, plan.joint_points[0])
-        results = await self._execute(plan, progress=(0.1 if approached else 0.0, 1.0))
+        start, results = await self._execute(plan, progress=(0.1 if approached else 0.0, 1.0))
         return {
+            "start_time": start,
             "duration_s": plan.duration,
             "time_scale": plan.time_scale,
             "approach": approached,
@@ -591,11 +601,11 @@ class CoalitionLeader(Agent):
         robot = self._require_ready()
         target = np.array([x, y, z], dtype=float)
         self._refuse_outside(robot, target[None, :])
-        q_now = self.joint_positions()
+        q_now = await self.joint_positions()
         q_target = np.asarray(robot.ik(target, q0=q_now).q, dtype=float)
         plan = self._joint_move(robot, q_now, q_target, duration)
-        results = await self._execute(plan, progress=(0.0, 1.0))
-        return {"duration_s": plan.duration, "results": results}
+        start, results = await self._execute(plan, progress=(0.0, 1.0))
+        return {"start_time": start, "duration_s": plan.duration, "results": results}
 
     async def _home(self) -> dict[str, JSONValue]:
         robot = self._require_ready()
@@ -603,9 +613,9 @@ class CoalitionLeader(Agent):
         for module_id in self.chain:
             zero = self.members[module_id].zero_position
             zeros.append(0.0 if zero is None else zero)
-        plan = self._joint_move(robot, self.joint_positions(), np.array(zeros), None)
-        results = await self._execute(plan, progress=(0.0, 1.0))
-        return {"duration_s": plan.duration, "results": results}
+        plan = self._joint_move(robot, await self.joint_positions(), np.array(zeros), None)
+        start, results = await self._execute(plan, progress=(0.0, 1.0))
+        return {"start_time": start, "duration_s": plan.duration, "results": results}
 
     def _joint_move(
         self, robot: Robot, start: np.ndarray, end: np.ndarray, duration: float | None
@@ -626,7 +636,7 @@ class CoalitionLeader(Agent):
 
     async def _approach(self, robot: Robot, first: np.ndarray) -> bool:
         """Bring the joints to a trajectory's first point if they are not there already."""
-        q_now = self.joint_positions()
+        q_now = await self.joint_positions()
         tolerance = np.where(np.array(robot.joint_types) == "P", 1e-3, 1e-2)
         if np.all(np.abs(q_now - first) <= tolerance):
             return False
@@ -636,8 +646,11 @@ class CoalitionLeader(Agent):
 
     async def _execute(
         self, plan: TrajectoryPlan, *, progress: tuple[float, float], settle_s: float | None = None
-    ) -> list[dict[str, JSONValue]]:
-        """Send every joint its trajectory with one start time, supervise, gather results."""
+    ) -> tuple[float, list[dict[str, JSONValue]]]:
+        """Send every joint its trajectory with one start time, supervise, gather results.
+
+        Returns the common start time (platform clock) and the per-joint results.
+        """
         settle = self.settle_s if settle_s is None else settle_s
         task_id = self.task.id if self.task else ""
         chain = self.chain
@@ -676,7 +689,7 @@ class CoalitionLeader(Agent):
                 self._publish_status()
                 next_status = now + _STATUS_PERIOD_S
             await self.clock.sleep(min(_SUPERVISION_PERIOD_S, max(done_at - now, 0.0)))
-        return await self._results(task_id)
+        return start, await self._results(task_id)
 
     def _silent_modules(self, now: float) -> list[str]:
         timeout = self.telemetry_timeout_s
