@@ -86,3 +86,11 @@ def test_robot_status_round_trips_through_json() -> None:
     assert RobotStatus.from_json(wire) == status
     with pytest.raises(TelemetryError, match=r"modules\.0\.state"):
         RobotStatus.from_json({**wire, "modules": [{**wire["modules"][0], "state": "asleep"}]})
+
+
+def test_the_public_names_of_the_mechatronic_layer_are_there() -> None:
+    import modbot.mechatronic as mechatronic
+
+    assert "start_cell" in mechatronic.__all__ and "CoalitionLeader" in mechatronic.__all__
+    for name in mechatronic.__all__:
+        assert getattr(mechatronic, name) is not None, name

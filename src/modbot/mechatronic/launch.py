@@ -13,7 +13,6 @@ cell's world as the last participant (deterministic); on the wall clock every mo
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
@@ -248,7 +247,3 @@ async def start_cell(
             await handle.start_module(module_id, zero_position=zeros.get(module_id))
     return handle
 
-
-def wall_ms(since: float) -> float:
-    """Milliseconds of wall time since ``since`` (a `time.perf_counter` reading)."""
-    return (time.perf_counter() - since) * 1e3
