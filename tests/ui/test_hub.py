@@ -7,6 +7,8 @@ import itertools
 import json
 import threading
 
+import pytest
+
 from modbot.ui.hub import PNEUMATIC_FIELDS, TRACKING_FIELDS, Client, Hub
 
 
@@ -43,7 +45,19 @@ async def test_samples_are_thinned_to_the_browser_rate() -> None:
         hub.telemetry(sample("z", k * 0.01))
     hub.flush()
     kept = json.loads(await client.next_frame() or "")["modules"]["z"]["t"]
-    assert len(kept) == 50 and all(b - a >= 0.018 for a, b in itertools.pairwise(kept))
+    assert len(kept) == 51  # a burst of 2 (the bucket starts full), then one every 20 ms
+    assert all(b - a == pytest.approx(0.02) for a, b in itertools.pairwise(kept[2:]))
+
+
+async def test_a_jittery_stream_at_the_cap_passes_whole() -> None:
+    hub = Hub(max_rate_hz=50)
+    client = Client(asyncio.get_running_loop())
+    hub.add(client)
+    times = [k * 0.02 + (0.004 if k % 2 else -0.004) for k in range(1, 100)]
+    for t in times:
+        hub.telemetry(sample("z", t))
+    hub.flush()
+    assert json.loads(await client.next_frame() or "")["modules"]["z"]["t"] == times
 
 
 async def test_pneumatics_only_for_clients_that_asked() -> None:

@@ -45,7 +45,7 @@ class DashboardAgent(Agent):
         directory: str,
         hub: Hub,
         recogniser: RobotRecogniser,
-        flush_period: float = 0.02,
+        flush_period: float = 0.01,
     ) -> None:
         super().__init__(name)
         self.robot = robot
@@ -120,7 +120,7 @@ class DashboardAgent(Agent):
 
     async def _first_status(self) -> None:
         """Ask the leader for its status until it answers (it may start after us)."""
-        while True:
+        while self.robot not in self.view.robots:
             try:
                 status = await self.request(self.leader, "status", {}, timeout=_SHORT_TIMEOUT_S)
             except ProtocolError as error:

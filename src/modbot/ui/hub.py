@@ -2,8 +2,9 @@
 
 Telemetry arrives at 50–1000 Hz per joint; sending one WebSocket frame per sample would
 cost the server more than everything else it does. So samples are queued per module,
-thinned to at most ``max_rate_hz`` per module, and flushed as one columnar frame per
-``flush_period`` (the front end hands the columns to uPlot as they are). Each frame is
+thinned to at most ``max_rate_hz`` per module (a token bucket on the samples' own clock, so
+a stream at or below that rate passes whole despite its jitter), and flushed as one
+columnar frame per flush (the front end hands the columns to uPlot as they are). Each frame is
 serialised once per variant — with or without valve and pressures, which a browser asks
 for on demand — not once per browser. Every browser has a bounded outbox that drops its
 oldest frame when full, so a slow or stalled tab never slows the robot's agents.
@@ -81,10 +82,15 @@ class Client:
         self._ready.set()
 
 
+#: Samples a module may send in a burst after a gap (absorbs jitter of a stream at the cap).
+_BURST = 2.0
+
+
 @dataclass
 class _ModuleBuffer:
     columns: dict[str, list[Any]] = field(default_factory=dict)
-    last_t: float = float("-inf")
+    last_t: float | None = None
+    credit: float = _BURST
     state: str = ""
     controller: str = ""
 
@@ -93,7 +99,7 @@ class Hub:
     """Every browser's view of the platform: events at once, telemetry in batches."""
 
     def __init__(self, *, max_rate_hz: float = 50.0, message_batch: int = 200) -> None:
-        self.min_interval = 0.9 / max_rate_hz if max_rate_hz > 0 else 0.0
+        self.max_rate_hz = max_rate_hz
         self.message_batch = message_batch
         self.clients: set[Client] = set()
         self.samples_in = 0
@@ -122,9 +128,15 @@ class Hub:
                 {name: [] for name in (*TRACKING_FIELDS, *PNEUMATIC_FIELDS)}
             )
         t = sample.get("t")
-        if not isinstance(t, int | float) or t - buffer.last_t < self.min_interval:
+        if not isinstance(t, int | float):
             return
+        if buffer.last_t is not None:
+            gained = max(0.0, float(t) - buffer.last_t) * self.max_rate_hz
+            buffer.credit = min(_BURST, buffer.credit + gained)
         buffer.last_t = float(t)
+        if buffer.credit < 1.0 - 1e-6:  # the tolerance absorbs rounding of the time stamps
+            return
+        buffer.credit = max(0.0, buffer.credit - 1.0)
         for name, column in buffer.columns.items():
             column.append(sample.get(name))
         buffer.state = str(sample.get("state", ""))

@@ -146,3 +146,14 @@ async def run_live_demo(
     finally:
         await server.stop()
         await robot.stop()
+
+
+def serve_demo(host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, controller: str = "ct") -> int:
+    """`modbot demo --ui`: print the dashboard's URL, serve until Ctrl-C; exit status 0."""
+
+    def announce(url: str) -> None:
+        print(f"modbot demo: the case study runs in real time; dashboard on {url} "
+              "(Ctrl-C stops)", flush=True)
+
+    asyncio.run(run_live_demo(host=host, port=port, controller=controller, on_ready=announce))
+    return 0

@@ -83,9 +83,9 @@ export class TuningPanel {
     if (!Object.keys(gains).length) { entry.note.className = "tuning-note"; entry.note.textContent = "no gain changed"; return; }
     try {
       await api("POST", `/api/modules/${entry.id}/gains`, { gains });
+      await this.load(entry);
       entry.note.className = "tuning-note ok";
       entry.note.textContent = `applied ${Object.entries(gains).map(([k, v]) => `${k} = ${v}`).join(", ")}`;
-      await this.load(entry);
     } catch (error) {
       entry.note.className = "tuning-note bad";
       entry.note.textContent = `refused: ${error.message}`;
@@ -94,10 +94,11 @@ export class TuningPanel {
 
   async switchController(entry) {
     try {
-      await api("POST", `/api/modules/${entry.id}/controller`, { kind: entry.kind.value });
-      entry.note.className = "tuning-note ok";
-      entry.note.textContent = `controller switched to ${entry.kind.value}`;
+      const kind = entry.kind.value;
+      await api("POST", `/api/modules/${entry.id}/controller`, { kind });
       await this.load(entry);
+      entry.note.className = "tuning-note ok";
+      entry.note.textContent = `controller switched to ${kind}`;
     } catch (error) {
       entry.note.className = "tuning-note bad";
       entry.note.textContent = `refused: ${error.message}`;
