@@ -106,3 +106,32 @@ def test_set_gains_changes_the_running_loop() -> None:
     assert status["gains"]["kd"] == pytest.approx(2 * gains["kd"])
     assert status["controller"] == "ct"
     assert after < 0.7 * before
+
+
+def test_a_module_refuses_what_would_take_it_beyond_its_travel() -> None:
+    from modbot.mechatronic.controller import point_to_point
+
+    cell = cell_of("cartesian_3dof")
+
+    async def body(handle, user, clock):
+        control = control_agent_name("x")
+        beyond = point_to_point("x", 0.02, 0.35, 1.0).to_dict()
+        others = point_to_point("y", 0.02, 0.10, 1.0).to_dict()
+        refusals = []
+        for args in (
+            {"trajectory": beyond, "start_time": clock.now() + 0.1},
+            {"trajectory": others, "start_time": clock.now() + 0.1},
+            {"trajectory": point_to_point("x", 0.02, 0.1, 1.0).to_dict(),
+             "start_time": clock.now() - 1.0},
+        ):
+            with pytest.raises(RequestRefused) as refused:
+                await user.request(control, "follow", args)
+            refusals.append(refused.value.reason)
+        with pytest.raises(RequestRefused, match="outside its travel"):
+            await user.request(control, "hold", {"position": -0.01})
+        return refusals
+
+    beyond, others, late = run_robot(body, cell)
+    assert "module 'x'" in beyond and "0.35 is outside its travel [0, 0.3]" in beyond
+    assert "trajectory of module 'y'" in others
+    assert "in the past" in late
