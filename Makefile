@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-dev
 BENCH_STAMP := $(VENV)/.installed-bench
 
-.PHONY: demo test lint bench bench-quick clean
+.PHONY: demo test lint browser bench bench-quick clean
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -24,13 +24,22 @@ lint: $(STAMP)
 	$(BIN)/ruff check src tests bench
 	$(BIN)/mypy
 
-test: lint
+# The browser tests drive Debian's Chromium (Playwright never downloads a browser here):
+# installed with apt-get when missing and we are root, else the tests say what is missing.
+CHROMIUM := /usr/bin/chromium
+browser:
+	@test -x $(CHROMIUM) || { if [ "$$(id -u)" = 0 ]; then \
+		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
+		chromium fonts-dejavu-core >/dev/null; \
+	else echo "make: $(CHROMIUM) is missing (apt-get install chromium, as root)"; fi; }
+
+test: lint browser
 	$(BIN)/pytest
 
-bench: $(BENCH_STAMP)
+bench: $(BENCH_STAMP) browser
 	@for b in bench/bench_*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
 
-bench-quick: $(BENCH_STAMP)
+bench-quick: $(BENCH_STAMP) browser
 	@for b in bench/bench_*.py; do echo "== $$b"; $(BIN)/python $$b --quick || exit 1; done
 
 clean:

@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from modbot.errors import ModbotError
 
 # Subcommand modules under modbot.cli, in the order `modbot --help` lists them.
-_COMMAND_MODULES: tuple[str, ...] = ("demo", "inspect", "simulate", "world", "agents")
+_COMMAND_MODULES: tuple[str, ...] = ("demo", "inspect", "simulate", "world", "agents", "serve")
 
 
 def build_parser() -> argparse.ArgumentParser:
