@@ -254,7 +254,7 @@ def _snapshot(dashboard: Dashboard) -> dict[str, Any]:
         "platform": agent.platform.name,
         "time": agent.clock.now(),
         **agent.view.snapshot(),
-        "messages": agent.messages.select(limit=300),
+        "messages": agent.messages.select(limit=1000),
         "hub": agent.hub.stats(),
         "model_problem": agent.recogniser.problem,
         "bench": dashboard.bench.describe() if dashboard.bench is not None else None,

@@ -44,12 +44,18 @@ def record_of(time: float, message: AclMessage) -> dict[str, Any]:
     }
 
 
+#: Subjects of platform housekeeping, kept apart so they never push conversations out.
+HOUSEKEEPING = frozenset({"renew"})
+
+
 class MessageLog:
     """The last ``maxlen`` records, deduplicated: a message seen leaving one platform and
-    arriving at another is shown once."""
+    arriving at another is shown once. Lease renewals (a few per second per platform) are
+    kept in a short log of their own, so hours of them never push a conversation out."""
 
-    def __init__(self, maxlen: int = 2000) -> None:
+    def __init__(self, maxlen: int = 2000, housekeeping: int = 200) -> None:
         self.records: deque[dict[str, Any]] = deque(maxlen=maxlen)
+        self.housekeeping: deque[dict[str, Any]] = deque(maxlen=housekeeping)
         # The recent messages themselves (alive, so their ids cannot be reused meanwhile).
         self._recent: deque[AclMessage] = deque()
         self._recent_ids: set[int] = set()
@@ -67,16 +73,17 @@ class MessageLog:
         record = record_of(time, message)
         self.total += 1
         record["seq"] = self.total
-        self.records.append(record)
+        (self.housekeeping if record["subject"] in HOUSEKEEPING else self.records).append(record)
         return record
 
     def select(
         self, protocol: str | None = None, agent: str | None = None, limit: int = 500
     ) -> list[dict[str, Any]]:
         """The newest ``limit`` records of a protocol and/or involving an agent, oldest first."""
+        merged = sorted((*self.records, *self.housekeeping), key=lambda r: int(r["seq"]))
         found = [
             r
-            for r in self.records
+            for r in merged
             if (protocol is None or r["protocol"] == protocol)
             and (agent is None or r["sender"] == agent or agent in r["receivers"])
         ]

@@ -30,8 +30,10 @@ export class MessagesPanel {
   constructor(store) {
     this.store = store;
     this.records = [];
+    this.renewals = [];
     this.paused = false;
     this.svg = document.getElementById("sequence");
+    this.head = document.getElementById("sequence-head");
     this.detail = document.getElementById("message-detail");
     this.protocol = document.getElementById("filter-protocol");
     this.agent = document.getElementById("filter-agent");
@@ -42,15 +44,44 @@ export class MessagesPanel {
     pause.addEventListener("click", () => { this.paused = !this.paused; pause.textContent = this.paused ? "resume" : "pause"; if (!this.paused) this.draw(); });
   }
 
-  reset(records) { this.records = records.slice(-2000); this.options(); this.draw(); }
+  // Conversations and lease renewals are kept apart, so renewals never push talk out.
+  reset(records) {
+    this.records = records.filter((r) => r.subject !== "renew").slice(-2000);
+    this.renewals = records.filter((r) => r.subject === "renew").slice(-200);
+    this.options(); this.draw(); this.recent();
+  }
+
+  // The Operate page's short list of the latest conversations (lease renewals left out).
+  recent() {
+    const root = document.getElementById("recent-messages");
+    const shown = this.records.filter((r) => r.subject !== "renew").slice(-9).reverse();
+    const t = (r) => new Date(r.time * 1000).toLocaleTimeString([], { hour12: false });
+    root.replaceChildren(...shown.map((r) => {
+      const msg = document.createElement("div");
+      msg.className = "msg";
+      const when = document.createElement("span");
+      when.className = "when";
+      when.textContent = t(r);
+      const who = document.createElement("span");
+      who.className = "who";
+      who.title = r.content;
+      const verb = document.createElement("b");
+      verb.style.color = COLOURS[r.performative] || "#6b7280";
+      verb.textContent = `${r.performative}${r.subject ? ` ${r.subject}` : ""}`;
+      who.append(verb, ` ${r.sender.split("@")[0]} → ${r.receivers.map((x) => x.split("@")[0]).join(", ")}`);
+      msg.append(when, who);
+      return msg;
+    }));
+  }
 
   add(records) {
-    this.records.push(...records);
+    for (const r of records) (r.subject === "renew" ? this.renewals : this.records).push(r);
     if (this.records.length > 2000) this.records.splice(0, this.records.length - 2000);
+    if (this.renewals.length > 200) this.renewals.splice(0, this.renewals.length - 200);
     this.options();
     if (!this.paused && !this.pending) {
       this.pending = true;
-      setTimeout(() => { this.pending = false; this.draw(); }, 250);
+      setTimeout(() => { this.pending = false; this.draw(); this.recent(); }, 250);
     }
   }
 
@@ -59,17 +90,18 @@ export class MessagesPanel {
       const have = new Set([...select.options].map((o) => o.value));
       for (const v of [...values].sort()) if (!have.has(v)) select.append(new Option(v, v));
     };
-    fill(this.protocol, new Set(this.records.map((r) => r.protocol)));
+    const every = [...this.records, ...this.renewals];
+    fill(this.protocol, new Set(every.map((r) => r.protocol)));
     const agents = new Set();
-    for (const r of this.records) { agents.add(r.sender); r.receivers.forEach((x) => agents.add(x)); }
+    for (const r of every) { agents.add(r.sender); r.receivers.forEach((x) => agents.add(x)); }
     fill(this.agent, agents);
   }
 
   selected() {
     const protocol = this.protocol.value, agent = this.agent.value, hide = this.hideRenewals.checked;
-    return this.records.filter((r) => (!protocol || r.protocol === protocol)
-      && (!agent || r.sender === agent || r.receivers.includes(agent))
-      && !(hide && r.subject === "renew")).slice(-ROWS);
+    const all = hide ? this.records : [...this.records, ...this.renewals].sort((a, b) => a.seq - b.seq);
+    return all.filter((r) => (!protocol || r.protocol === protocol)
+      && (!agent || r.sender === agent || r.receivers.includes(agent))).slice(-ROWS);
   }
 
   draw() {
@@ -80,10 +112,13 @@ export class MessagesPanel {
     lanes.sort((a, b) => rank(a) - rank(b) || a.localeCompare(b));
     const x = new Map(lanes.map((name, i) => [name, TIME_W + LANE_W * i + LANE_W / 2]));
     const width = Math.max(TIME_W + LANE_W * lanes.length, 600);
-    const height = HEAD_H + ROW_H * records.length + 10;
+    const height = ROW_H * records.length + 10;
     this.svg.setAttribute("width", width);
     this.svg.setAttribute("height", height);
     this.svg.replaceChildren();
+    this.head.setAttribute("width", width);
+    this.head.setAttribute("height", HEAD_H);
+    this.head.replaceChildren();
     const defs = node("defs", {});
     for (const [name, colour] of Object.entries({ ...COLOURS, other: "#6b7280" })) {
       const marker = node("marker", { id: `arrow-${name}`, viewBox: "0 0 10 10", refX: 9, refY: 5, markerWidth: 7, markerHeight: 7, orient: "auto-start-reverse" });
@@ -93,17 +128,18 @@ export class MessagesPanel {
     this.svg.append(defs);
     for (const name of lanes) {
       const cx = x.get(name);
-      this.svg.append(node("line", { class: "lifeline", x1: cx, y1: HEAD_H - 8, x2: cx, y2: height }));
+      this.svg.append(node("line", { class: "lifeline", x1: cx, y1: 0, x2: cx, y2: height }));
+      this.head.append(node("line", { class: "lifeline", x1: cx, y1: 34, x2: cx, y2: HEAD_H }));
       const head = node("g", { class: "head" });
       const label = name.split("@")[0];
       head.append(node("rect", { x: cx - LANE_W / 2 + 8, y: 6, width: LANE_W - 16, height: 28, rx: 5 }));
       head.append(node("text", { x: cx, y: 19, "text-anchor": "middle", "font-weight": 700 }, label.length > 20 ? `${label.slice(0, 19)}…` : label));
       head.append(node("text", { x: cx, y: 30, "text-anchor": "middle", fill: "#6b7788", "font-size": 9 }, name.split("@")[1] || ""));
-      this.svg.append(head);
+      this.head.append(head);
     }
     const t0 = records.length ? records[0].time : 0;
     records.forEach((r, i) => {
-      const y = HEAD_H + ROW_H * i + ROW_H / 2 + 4;
+      const y = ROW_H * i + ROW_H / 2 + 4;
       const colour = COLOURS[r.performative] || "#6b7280";
       const markerName = COLOURS[r.performative] ? r.performative : "other";
       const row = node("g", { class: "row", "data-performative": r.performative, "data-protocol": r.protocol });

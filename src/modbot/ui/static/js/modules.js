@@ -75,6 +75,7 @@ export class ModulesPanel {
       this.strip.append(card);
     }
     this.live();
+    this.facts();
     this.agentsPage(modules);
   }
 
@@ -116,6 +117,23 @@ export class ModulesPanel {
         `q ${value("position")} ${unit}`, el("br"), `e ${s && s.t.length ? fmt(s.latest("error") * scale, 2) : "—"} ${unit}`);
     });
     root.replaceChildren(...cells);
+  }
+
+  // Under the readout: what the robot is, as recognised, and how long that took.
+  facts() {
+    const { model, status } = this.store;
+    const root = document.getElementById("robot-facts");
+    if (!model || !status) {
+      root.replaceChildren(el("span", { text: "robot" }), el("span", { text: status ? `${status.state}: ${status.message || this.store.modelProblem || ""}` : "no leader yet" }));
+      return;
+    }
+    const w = model.workspace;
+    const size = w.upper.map((u, i) => fmt(u - w.lower[i], 2)).join(" × ");
+    root.replaceChildren(
+      el("span", { text: "geometry" }), el("span", { text: `${model.geometry} ${model.joint_types}` }),
+      el("span", { text: "chain" }), el("span", { text: model.joints.map((j) => j.module).join(" → ") }),
+      el("span", { text: "workspace" }), el("span", { text: `${size} m box` }),
+      el("span", { text: "configured in" }), el("span", { text: status.configuration_ms != null ? `${fmt(status.configuration_ms, 1)} ms` : "—" }));
   }
 
   agentsPage(modules) {
