@@ -105,3 +105,30 @@ def test_table_5_1_is_refused_naming_p4_on_every_joint() -> None:
     assert status.task is not None and status.task.state == "failed"
     assert status.task.details["rejected_points"] == rejected
     assert status.state == "ready"
+
+
+def test_stop_ends_a_task_and_every_joint_holds_where_it_was() -> None:
+    async def body(handle, user, clock):
+        await clock.sleep(1.0)
+        task = clock.loop.create_task(
+            request_task(
+                user, handle.leader.aid, "follow",
+                {"points": [[0.05, 0.05, 0.05], [0.25, 0.25, 0.25]], "times": [0, 4]},
+            )
+        )
+        while handle.leader.task is None or handle.leader.task.progress < 0.3:
+            await clock.sleep(0.01)
+        busy = await request_task(user, handle.leader.aid, "home")
+        stopped = await user.request(handle.leader.aid, "stop")
+        outcome = await task
+        held = {m: handle.cell.true_position(m) for m in handle.cell.module_ids}
+        await clock.sleep(1.0)
+        after = {m: handle.cell.true_position(m) for m in handle.cell.module_ids}
+        return busy, stopped, outcome, held, after, handle.leader.robot_status()
+
+    busy, stopped, outcome, held, after, status = run_robot(body, cell_of("cartesian_3dof"))
+    assert not busy.ok and busy.performative == "refuse" and "busy" in busy.reason
+    assert stopped["stopped"] == status.task.id
+    assert not outcome.ok and "stopped" in outcome.reason
+    assert after == pytest.approx(held, abs=1e-3)
+    assert status.task.state == "stopped" and status.state == "ready"

@@ -54,3 +54,34 @@ def test_a_short_hold_in_wall_clock_time_reports_its_loop_statistics() -> None:
     # Initiative took them to zero (0.5 s) and the real-time loops held them there.
     for module_id in cell.module_ids:
         assert last[module_id]["position"] == pytest.approx(zero, abs=0.5e-3)
+
+
+def test_the_real_time_demo_hands_over_its_platform_and_reports_like_the_simulated_one(
+    tmp_path,
+) -> None:
+    from modbot.mechatronic.demo import DemoOptions, run_demo_realtime
+    from modbot.mechatronic.names import robot_status_topic
+
+    points = tmp_path / "short.csv"
+    points.write_text("x,y,z,t\n0.05,0.05,0.05,0\n0.1,0.12,0.08,1.0\n", encoding="utf-8")
+    seen: dict[str, object] = {}
+
+    async def attach(platform, handle) -> None:
+        seen["statuses"] = platform.subscribe(robot_status_topic(), maxsize=10_000)
+        seen["modules"] = sorted(handle.modules)
+
+    async def main(clock: WallClock) -> dict:
+        options = DemoOptions(points=points, out=tmp_path / "out", plots=False)
+        return await run_demo_realtime(attach, options, clock=clock)
+
+    begun = time.perf_counter()
+    report = run_realtime(main)
+    elapsed = time.perf_counter() - begun
+    print(f"real-time demo of a 1 s trajectory took {elapsed:.1f} s of wall time")
+    assert seen["modules"] == ["x", "y", "z"]
+    assert seen["statuses"].received > 0
+    assert [r["module_id"] for r in report["rejected_points"]] == ["z", "x", "y"]
+    assert [j["module_id"] for j in report["joints"]] == ["z", "x", "y"]
+    assert all(j["rms_error_m"] < 1e-3 for j in report["joints"])
+    assert report["telemetry"]["rows"] > 0
+    assert elapsed > report["duration_s"]  # it really ran on the wall clock
