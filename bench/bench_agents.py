@@ -190,9 +190,7 @@ def serve(port: int, participants: int) -> None:
         assert session is not None
         pong = session.declare_publisher("bench/pong", express=True)
         session.declare_subscriber("bench/ping", lambda s: pong.put(s.payload))
-        session.declare_queryable(
-            "bench/query", lambda q: q.reply("bench/query", q.payload or b"")
-        )
+        session.declare_queryable("bench/query", lambda q: q.reply("bench/query", q.payload or b""))
         await platform.add_agent(Echo("echo@server"))
         for index in range(participants):
             await platform.add_agent(Bidder(f"bidder{index}@server", float(index)))
@@ -505,10 +503,8 @@ def goals(report: dict[str, Any]) -> dict[str, bool]:
         >= 50_000,
         "zenoh_le_1_5x_raw_pubsub": zen["ratio_to_raw_pubsub"] <= 1.5,
         "zenoh_ge_10k_pipelined_req_per_s": zen["agents"]["pipelined_req_per_s"] >= 10_000,
-        "contract_net_le_2ms_plus_deadline": cnp["median_us"] / 1e3
-        <= 2 + cnp["deadline_s"] * 1e3,
-        "yp_search_1000_le_100us": report["yellow_pages"]["find_skill_in_area"]["median_us"]
-        <= 100,
+        "contract_net_le_2ms_plus_deadline": cnp["median_us"] / 1e3 <= 2 + cnp["deadline_s"] * 1e3,
+        "yp_search_1000_le_100us": report["yellow_pages"]["find_skill_in_area"]["median_us"] <= 100,
         "dead_agent_leaves_within_lease_plus_100ms": max(
             lease["killed_s"], lease["frozen_s"], lease["simulated"]["left_after_s"]
         )
@@ -531,12 +527,8 @@ def run(quick: bool) -> dict[str, Any]:
     report["leases"] = {
         "lease_s": lease,
         "simulated": lease_simulated(lease),
-        "killed_s": round(
-            run_realtime(lambda clock: lease_over_zenoh(signal.SIGKILL, lease)), 4
-        ),
-        "frozen_s": round(
-            run_realtime(lambda clock: lease_over_zenoh(signal.SIGSTOP, lease)), 4
-        ),
+        "killed_s": round(run_realtime(lambda clock: lease_over_zenoh(signal.SIGKILL, lease)), 4),
+        "frozen_s": round(run_realtime(lambda clock: lease_over_zenoh(signal.SIGSTOP, lease)), 4),
     }
     report["start"] = run_realtime(lambda clock: start_agents(1000))
     report["tickers"] = tickers(6, 2.0 if quick else 8.0)

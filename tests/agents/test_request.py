@@ -105,6 +105,21 @@ def test_a_long_skill_that_outlives_the_timeout_reports_it_agreed() -> None:
     assert "agreed but sent no result" in simulate(body)
 
 
+def test_a_reply_that_comes_after_the_timeout_is_dropped_not_queued() -> None:
+    async def body(platform: Platform, clock: SimulatedClock) -> tuple[int, int]:
+        from modbot.agents import MessageTap
+
+        platform.tap = MessageTap()
+        await platform.add_agent(Calculator("calc"))
+        user = await platform.add_agent(Agent("user"))
+        with pytest.raises(RequestTimeout):
+            await user.request("calc", "slow_add", {"a": 1, "b": 2, "seconds": 2}, timeout=1)
+        await clock.sleep(2)
+        return platform.tap.by_performative["inform"], len(user._mailbox)
+
+    assert simulate(body) == (1, 0)
+
+
 def test_a_request_to_an_agent_that_does_not_exist_fails_at_once() -> None:
     async def body(platform: Platform, clock: SimulatedClock) -> tuple[float, str]:
         user = await platform.add_agent(Agent("user"))

@@ -100,7 +100,8 @@ class Agent:
         self._token_prefix = self.aid.name
         #: subscribe conversation id → the subscribe message, per notice topic
         self._subscribers: dict[str, dict[str, AclMessage]] = {}
-        self._recent_contracts: deque[str] = deque(maxlen=256)
+        #: tokens of conversations that ended (oldest first), to recognise late replies
+        self._closed: dict[str, None] = {}
 
     # -- identity and context ---------------------------------------------------------------
     @property
@@ -354,9 +355,13 @@ class Agent:
             self._immediate[token] = handler
 
     def forget_replies(self, token: str) -> None:
-        """Undo `expect_replies`."""
-        self._replies.pop(token, None)
-        self._immediate.pop(token, None)
+        """Undo `expect_replies`; later replies to ``token`` are dropped as late."""
+        if self._replies.pop(token, None) is not None:
+            self._immediate.pop(token, None)
+            closed = self._closed
+            closed[token] = None
+            if len(closed) > _CLOSED_MEMORY:
+                del closed[next(iter(closed))]
 
     def _deliver(self, message: AclMessage) -> None:
         state = self.state
@@ -374,6 +379,9 @@ class Agent:
             if handler is not None:
                 handler(message)
                 return
+            if token in self._closed:
+                self._late(message)
+                return
         for template, queue in self._claims:
             if template.match(message):
                 queue.put(message)
@@ -382,6 +390,16 @@ class Agent:
         if responder is not None and responder(self, message):
             return
         self._mailbox.put(message)
+
+    def _late(self, message: AclMessage) -> None:
+        """A reply to a conversation that already ended (timed out, or a late proposal)."""
+        logger.debug("agent %s: late %s dropped", self.name, message.describe())
+        if message.performative is Performative.PROPOSE:
+            self.reply(
+                message,
+                Performative.REJECT_PROPOSAL,
+                {"reason": "late: the contract net round is over"},
+            )
 
     # -- protocols --------------------------------------------------------------------------
     def request(
@@ -454,6 +472,9 @@ class Agent:
 
 
 #: protocol name → built-in responder for this agent's skills and notice topics
+#: How many ended conversations an agent remembers, to drop their late replies.
+_CLOSED_MEMORY = 1024
+
 _RESPONDERS: dict[str, Responder] = {
     "fipa-request": _request.respond,
     "fipa-contract-net": _contract_net.respond,

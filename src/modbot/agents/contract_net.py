@@ -173,7 +173,6 @@ async def contract_net(
         )
     finally:
         agent.forget_replies(token)
-        agent._recent_contracts.append(token)
 
 
 async def _award(
@@ -235,17 +234,8 @@ def _proposal_of(message: AclMessage) -> JSONValue:
 
 
 def respond(agent: Agent, message: AclMessage) -> bool:
-    """Answer a cfp for one of ``agent``'s skills (and reject late proposals it gets)."""
+    """Answer a cfp for one of ``agent``'s skills (late proposals are rejected by the agent)."""
     act = message.performative
-    if act is Performative.PROPOSE:
-        if message.in_reply_to in agent._recent_contracts:
-            agent.reply(
-                message,
-                Performative.REJECT_PROPOSAL,
-                {"reason": "late: the contract net round is over"},
-            )
-            return True
-        return False
     if act is not Performative.CFP:
         return False
     parsed = parse_action(message)
@@ -289,7 +279,8 @@ def respond(agent: Agent, message: AclMessage) -> bool:
     hold = max(1.0, 2.0 * ((message.reply_by or now) - now))
 
     def release() -> None:
-        if agent._replies.pop(token, None) is not None:
+        if token in agent._replies:
+            agent.forget_replies(token)
             skill.reserved -= 1
 
     expiry = clock.call_later(hold, release)

@@ -16,6 +16,9 @@ from modbot.agents.template import MessageTemplate
 
 logger = logging.getLogger(__name__)
 
+#: A full mailbox logs its first drop and then one in this many.
+_LOG_EVERY = 1000
+
 
 class Mailbox:
     """Queued messages of one agent or behaviour, taken by template, oldest first."""
@@ -43,12 +46,14 @@ class Mailbox:
                 return
         if len(self._messages) >= self.capacity:
             self.dropped += 1
-            logger.warning(
-                "%s: mailbox full (%d messages), dropped %s",
-                self.owner,
-                self.capacity,
-                message.describe(),
-            )
+            if self.dropped % _LOG_EVERY == 1:
+                logger.warning(
+                    "%s: mailbox full (%d messages), dropped %s (%d dropped so far)",
+                    self.owner,
+                    self.capacity,
+                    message.describe(),
+                    self.dropped,
+                )
             return
         self._messages.append(message)
 
