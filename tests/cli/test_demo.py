@@ -36,20 +36,28 @@ def test_demo_prints_the_chain_the_dh_table_the_p4_rejection_and_the_tracking(
         assert any(p.name.endswith(f"_{module}_ct.png") for p in tmp_path.iterdir())
 
 
-def test_demo_json_is_deterministic_for_a_seed_and_writes_a_loadable_record(
+def test_demo_json_is_deterministic_for_a_seed_in_any_process_and_directory(
     capsys: pytest.CaptureFixture[str], tmp_path: Path
 ) -> None:
-    reports = []
-    for run in ("a", "b"):
-        assert main(["demo", "--json", "--seed", "3", "--out", str(tmp_path / run)]) == 0
-        reports.append(json.loads(capsys.readouterr().out))
-    first, second = reports
+    """One run in this process, one as ``python -m modbot`` from another directory."""
+    assert main(["demo", "--json", "--seed", "3", "--out", str(tmp_path / "here")]) == 0
+    first = json.loads(capsys.readouterr().out)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    completed = subprocess.run(
+        [sys.executable, "-m", "modbot", "demo", "--json", "--seed", "3"],
+        cwd=elsewhere, capture_output=True, text=True, timeout=120, check=False,
+    )
+    assert completed.returncode == 0, completed.stderr
+    second = json.loads(completed.stdout)
+    assert (elsewhere / "out" / "demo" / "telemetry.csv").is_file()
     assert first["joints"] == second["joints"]
     for key in ("configuration_ms", "geometry", "dh", "rejected_points", "joints"):
         assert key in first
     assert first["geometry"] == "cartesian"
     assert [r["module_id"] for r in first["rejected_points"]] == ["z", "x", "y"]
     assert {r["index"] for r in first["rejected_points"]} == {4}
+    assert first["rejected_points"][0]["point"] == [0.32, 0.32, 0.32]
     assert [j["module_id"] for j in first["joints"]] == ["z", "x", "y"]
     for joint in first["joints"]:
         assert set(joint) >= {"rms_error_m", "max_error_m", "final_error_m", "end_stop_hits"}
@@ -57,14 +65,3 @@ def test_demo_json_is_deterministic_for_a_seed_and_writes_a_loadable_record(
     samples = load_telemetry(first["telemetry"]["path"])
     assert len(samples) == first["telemetry"]["rows"] > 3 * 100 * first["duration_s"]
     assert {s.module_id for s in samples} == {"z", "x", "y"}
-
-
-def test_demo_runs_as_a_module_from_another_directory(tmp_path: Path) -> None:
-    completed = subprocess.run(
-        [sys.executable, "-m", "modbot", "demo", "--json"],
-        cwd=tmp_path, capture_output=True, text=True, timeout=120, check=False,
-    )
-    assert completed.returncode == 0, completed.stderr
-    report = json.loads(completed.stdout)
-    assert report["rejected_points"][0]["point"] == [0.32, 0.32, 0.32]
-    assert (tmp_path / "out" / "demo" / "telemetry.csv").is_file()
