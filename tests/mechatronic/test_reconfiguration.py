@@ -33,9 +33,22 @@ def test_removing_a_module_while_idle_gives_a_2_dof_robot_within_1_s_and_back() 
         await handle.restore_module("y")
         put_back = await handle.wait_ready(timeout=1.0, modules=3)
         three = handle.leader.robot_status()
-        return took_out, two, found, reach, beyond, put_back, three, statuses.take_all()
+        counts = {
+            "x registrations": handle.modules["x"].resource.registrations,
+            "z registrations": handle.modules["z"].resource.registrations,
+            "configurations": handle.leader.configurations,
+            "worlds": handle.cell.rebuilds,
+        }
+        return took_out, two, found, reach, beyond, put_back, three, statuses.take_all(), counts
 
-    took_out, two, found, reach, beyond, put_back, three, published = run_robot(body, cell)
+    took_out, two, found, reach, beyond, put_back, three, published, counts = run_robot(
+        body, cell
+    )
+    # x's output pins sensed y go and come back (two re-registrations), z's never changed;
+    # the robot was configured three times, on three worlds the cell built.
+    assert counts == {
+        "x registrations": 3, "z registrations": 1, "configurations": 3, "worlds": 3
+    }
     print(f"3 -> 2 DOF in {took_out * 1e3:.1f} ms, 2 -> 3 DOF in {put_back * 1e3:.1f} ms "
           "(simulated time)")
     assert took_out < 1.0 and put_back < 1.0

@@ -19,7 +19,6 @@ A tick that raises stops that loop only; its ``on_error`` (the module's safe sta
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import logging
 import time
 from collections.abc import Callable
@@ -123,8 +122,8 @@ class LockstepScheduler:
         self._physics: list[Callable[[float], None]] = []
         self._participants: list[_Participant] = []
         self._task: asyncio.Task[None] | None = None
+        #: Schedule periods run so far.
         self.ticks = 0
-        self.time = 0.0
 
     def add_physics(self, physics: Callable[[float], None]) -> None:
         """Integrate ``physics(dt)`` after the modules' ticks, every period."""
@@ -156,14 +155,6 @@ class LockstepScheduler:
         if participant in self._participants:
             self._participants.remove(participant)
 
-    async def stop(self) -> None:
-        """End the schedule (participants stay registered but are no longer ticked)."""
-        if self._task is not None:
-            self._task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await self._task
-            self._task = None
-
     async def _run(self) -> None:
         clock = self.clock
         period = self.period_s
@@ -172,7 +163,6 @@ class LockstepScheduler:
         while self._participants:
             t = start + k * period
             await clock.sleep_until(t)
-            self.time = t
             for participant in list(self._participants):
                 self._tick(participant, t)
             for physics in self._physics:
