@@ -518,7 +518,7 @@ def run(quick: bool) -> dict[str, Any]:
     zenoh_count = 2000 if quick else 10_000
     rounds = 20 if quick else 200
     lease = 1.0
-    report: dict[str, Any] = {"quick": quick}
+    report: dict[str, Any] = {"quick": quick, "load_average_at_start": os.getloadavg()[0]}
     report["in_process"] = run_realtime(lambda clock: in_process(count))
     report["zenoh"] = zenoh_section(zenoh_count, rounds)
     report["yellow_pages"] = run_realtime(
@@ -533,6 +533,7 @@ def run(quick: bool) -> dict[str, Any]:
     report["start"] = run_realtime(lambda clock: start_agents(1000))
     report["tickers"] = tickers(6, 2.0 if quick else 8.0)
     report["context"] = CONTEXT
+    report["load_average_at_end"] = os.getloadavg()[0]
     report["goals_met"] = goals(report)
     return report
 

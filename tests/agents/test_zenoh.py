@@ -282,3 +282,21 @@ def test_messages_are_signed_over_their_key_and_payload() -> None:
     assert not transport._authentic("modbot/acl/c", payload, Attachment(tag))  # re-routed
     assert not transport._authentic("modbot/acl/b", payload + b" ", Attachment(tag))
     assert not transport._authentic("modbot/acl/b", payload, None)
+
+
+async def test_clients_reach_each_other_through_a_router() -> None:
+    port = free_port()
+    key = PlatformKey(KEY)
+    site = Platform("site", ZenohTransport(key=key, mode="router", listen=[endpoint(port)]))
+    cell = Platform("cell", ZenohTransport(key=key, mode="client", connect=[endpoint(port)]))
+    office = Platform("office", ZenohTransport(key=key, mode="client", connect=[endpoint(port)]))
+    for platform in (site, cell, office):
+        await platform.start()
+    try:
+        await cell.add_agent(Calculator("calc@cell"))
+        user = await office.add_agent(Agent("user@office"))
+        await _until(lambda: "calc@cell" in office.transport.remote_agents)  # type: ignore[attr-defined]
+        assert await user.request("calc@cell", "add", {"a": 1, "b": 2}) == 3
+    finally:
+        for platform in (office, cell, site):
+            await platform.stop()

@@ -49,12 +49,12 @@ class Registration:
     properties: dict[str, JSONValue] = field(default_factory=dict)
     expires: float = 0.0
 
+    def __post_init__(self) -> None:
+        self._by_name = {spec.name: spec for spec in self.skills}
+
     def skill(self, name: str) -> SkillSpec | None:
         """The registered skill ``name``, if any."""
-        for spec in self.skills:
-            if spec.name == name:
-                return spec
-        return None
+        return self._by_name.get(name)
 
     def to_json(self) -> dict[str, JSONValue]:
         """The JSON form exchanged with the yellow-pages agent."""
