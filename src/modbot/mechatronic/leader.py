@@ -157,6 +157,7 @@ class CoalitionLeader(Agent):
         self._membership: Subscription | None = None
         self._telemetry: TopicSubscription | None = None
         self._changed_at: float | None = None
+        self._configuring = asyncio.Lock()
         self.add_behaviour(
             TaskResponder(
                 {"follow": self.follow, "move": self.move, "home": self.home}, self._busy
@@ -236,6 +237,10 @@ class CoalitionLeader(Agent):
     # -- self-configuration -----------------------------------------------------------------
     async def reconfigure(self) -> None:
         """Recognise the robot from the modules registered now; (re-)register its skills."""
+        async with self._configuring:
+            await self._reconfigure()
+
+    async def _reconfigure(self) -> None:
         begun = self._changed_at if self._changed_at is not None else time.perf_counter()
         self._changed_at = None
         complete = [
