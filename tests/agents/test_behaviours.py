@@ -240,16 +240,21 @@ def test_receive_with_timeout_returns_none_at_the_deadline() -> None:
 def test_the_same_agent_code_runs_on_the_wall_clock() -> None:
     from modbot.agents import WallClock, run_realtime
 
-    async def main(clock: WallClock) -> int:
+    async def main(clock: WallClock) -> tuple[int, float]:
         platform = Platform("wall")
         await platform.start()
         agent = await platform.add_agent(Agent("a"))
+        started = clock.now()
         ticker = agent.add_behaviour(Counter(0.01))
         await clock.sleep(0.105)
+        elapsed = clock.now() - started
         await platform.stop()
-        return ticker.ticks  # type: ignore[attr-defined]
+        assert isinstance(ticker, Counter)
+        return ticker.ticks + ticker.missed, elapsed
 
-    assert 8 <= run_realtime(main) <= 11
+    ticks, elapsed = run_realtime(main)
+    # every 10 ms deadline that passed was either ticked or counted as missed
+    assert int(elapsed / 0.01) - 2 <= ticks <= int(elapsed / 0.01)
 
 
 def test_behaviours_added_before_start_run_when_the_agent_starts() -> None:
