@@ -9,7 +9,9 @@ headless Chromium opens the page. Over the measuring window:
   joint) and WebSocket telemetry frames per second, against the anchor — the rate the
   source actually published, measured by the source itself — as a ratio;
 * the server's CPU: user + system time of the ``modbot serve`` process (all its threads,
-  from /proc/<pid>/stat) over the window, as % of one core.
+  from /proc/<pid>/stat) over the window, as % of one core, against the anchor — a bare
+  platform subscribing to the same stream over Zenoh and doing nothing else, measured
+  right after for as long — as a ratio (what the dashboard costs on top of receiving).
 
     python bench/bench_ui.py [--quick] [--json]
 
@@ -98,6 +100,35 @@ async def _source(endpoint: str, rate_hz: float, seconds: float) -> None:
     await platform.stop()
 
 
+# -- the anchor: a bare subscriber (its own process) ----------------------------------------
+async def _subscriber(endpoint: str, seconds: float) -> None:
+    from modbot.agents import Platform, PlatformKey, ZenohTransport
+    from modbot.mechatronic import names
+
+    platform = Platform(
+        "anchor", ZenohTransport(key=PlatformKey(KEY), listen=[], connect=[endpoint])
+    )
+    await platform.start()
+    subscription = platform.subscribe(names.telemetry_topic(names.DEFAULT_ROBOT), maxsize=4096)
+    received = 0
+
+    async def pump() -> None:
+        nonlocal received
+        while (sample := await subscription.get()) is not None:
+            received += 1 + len(subscription.take_all())
+            del sample
+
+    task = asyncio.get_running_loop().create_task(pump())
+    await asyncio.sleep(1.0)  # past the start-up transient, as for the server
+    cpu, wall, counted = time.process_time(), time.monotonic(), received
+    await asyncio.sleep(seconds)
+    cpu_percent = 100 * (time.process_time() - cpu) / (time.monotonic() - wall)
+    rate = (received - counted) / (time.monotonic() - wall) / len(JOINTS)
+    task.cancel()
+    await platform.stop()
+    print(json.dumps({"cpu_percent": cpu_percent, "hz_per_joint": rate}), flush=True)
+
+
 # -- the measurement -----------------------------------------------------------------------
 class Process:
     """A child process whose stdout lines we read without blocking."""
@@ -155,7 +186,7 @@ def measure(window_s: float) -> dict[str, Any]:
     zenoh_port, http_port = free_port(), free_port()
     endpoint = f"tcp/127.0.0.1:{zenoh_port}"
     source = Process([sys.executable, __file__, "--source", "--listen", endpoint,
-                      "--seconds", str(window_s + START_LIMIT)], env)
+                      "--seconds", str(2 * window_s + 2 * START_LIMIT)], env)
     server: Process | None = None
     try:
         source.wait_for("source ready")
@@ -180,6 +211,12 @@ def measure(window_s: float) -> dict[str, Any]:
             after, cpu_after, wall_after = _browser_counts(page), cpu_seconds(
                 server.popen.pid), time.monotonic()
             context.close()
+        server.stop()
+        server = None
+        anchor_process = Process([sys.executable, __file__, "--subscriber", "--listen", endpoint,
+                                  "--seconds", str(window_s)], env)
+        anchor = json.loads(anchor_process.wait_for("cpu_percent", window_s + START_LIMIT))
+        anchor_process.stop()
     finally:
         if server is not None:
             server.stop()
@@ -200,6 +237,9 @@ def measure(window_s: float) -> dict[str, Any]:
         "browser_frames_hz": round(frames_hz, 2),
         "delivered_ratio": round(slowest / source_hz, 3),
         "server_cpu_percent_of_one_core": round(cpu_percent, 2),
+        "anchor_subscriber_cpu_percent": round(anchor["cpu_percent"], 2),
+        "anchor_subscriber_hz_per_joint": round(anchor["hz_per_joint"], 2),
+        "server_cpu_ratio_to_anchor": round(cpu_percent / max(anchor["cpu_percent"], 1e-9), 2),
     }
 
 
@@ -208,12 +248,16 @@ def main() -> int:
     parser.add_argument("--quick", action="store_true", help="5 s window instead of 30 s")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--source", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--subscriber", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--listen", help=argparse.SUPPRESS)
     parser.add_argument("--rate", type=float, default=50.0, help=argparse.SUPPRESS)
     parser.add_argument("--seconds", type=float, default=120.0, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.source:
         asyncio.run(_source(args.listen, args.rate, args.seconds))
+        return 0
+    if args.subscriber:
+        asyncio.run(_subscriber(args.listen, args.seconds))
         return 0
     figures = measure(5.0 if args.quick else 30.0)
     if args.json:
@@ -224,7 +268,8 @@ def main() -> int:
             f"browser at {figures['browser_updates_hz']} updates/s per joint "
             f"({figures['browser_frames_hz']} frames/s), ratio {figures['delivered_ratio']}; "
             f"server CPU {figures['server_cpu_percent_of_one_core']} % of one core over "
-            f"{figures['window_s']} s"
+            f"{figures['window_s']} s, {figures['server_cpu_ratio_to_anchor']}x a bare "
+            f"subscriber of the stream ({figures['anchor_subscriber_cpu_percent']} %)"
         )
     return 0
 

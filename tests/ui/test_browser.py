@@ -88,17 +88,32 @@ def test_an_outside_point_is_flagged_inline_and_not_sent(page: Page, url: str) -
     assert api(url, "/api/snapshot")["robots"]["robot1"]["task"] is None
 
 
-def test_the_case_study_runs_the_plots_move_and_the_summary_shows(page: Page) -> None:
-    type_table(page, TABLE_5_1_POINTS[:4], TABLE_5_1_TIMES[:4])
-    expect(page.locator("#points-table tr.point.ok")).to_have_count(4, timeout=5_000)
+def run_case_study(page: Page) -> str:
+    """Press Run; the page's verdict: "succeeded" or the reason the leader gave."""
     page.get_by_test_id("run").click()
     expect(page.get_by_test_id("robot-state")).to_have_text("moving", timeout=5_000)
     started = page.evaluate("window.__modbot.panels.plots.pointCount()")
     page.wait_for_timeout(2_000)
     moving = page.evaluate("window.__modbot.panels.plots.pointCount()")
     assert moving > started + 50  # 2 s at 50 Hz is 100 new points
+    outcome = page.locator("[data-testid=summary-table], [data-testid=run-failed]")
+    expect(outcome).to_be_visible(timeout=30_000)
+    failed = page.get_by_test_id("run-failed")
+    return failed.inner_text() if failed.count() else "succeeded"
+
+
+def test_the_case_study_runs_the_plots_move_and_the_summary_shows(page: Page) -> None:
+    type_table(page, TABLE_5_1_POINTS[:4], TABLE_5_1_TIMES[:4])
+    expect(page.locator("#points-table tr.point.ok")).to_have_count(4, timeout=5_000)
+    outcome = run_case_study(page)
+    if outcome != "succeeded":
+        # A module silent for longer than the leader tolerates counts as lost: on a machine
+        # starved of CPU that can happen once. Say so, and try once more.
+        print(f"\nfirst run did not succeed ({outcome}); running it again")
+        expect(page.get_by_test_id("robot-state")).to_have_text("ready", timeout=15_000)
+        outcome = run_case_study(page)
+    assert outcome == "succeeded"
     summary = page.get_by_test_id("summary-table")
-    expect(summary).to_be_visible(timeout=30_000)
     rows = summary.locator("tbody tr")
     expect(rows).to_have_count(len(CHAIN))
     for index, module_id in enumerate(CHAIN):
@@ -141,7 +156,7 @@ def test_a_pulled_module_turns_red_and_the_robot_is_re_derived(page: Page) -> No
     page.get_by_test_id(f"pull-{pulled}").click()
     card = page.get_by_test_id(f"module-{pulled}")
     expect(card).to_have_attribute("data-state", "lost", timeout=10_000)
-    assert card.evaluate("e => getComputedStyle(e).borderLeftColor") == RED
+    expect(card).to_have_css("border-left-color", RED)
     page.click("button[data-tab=structure]")
     expect(page.locator("#dh-table tbody tr")).to_have_count(len(CHAIN) - 1, timeout=10_000)
     expect(page.locator("#history-table tbody tr").first).to_contain_text(

@@ -45,8 +45,10 @@ async def test_samples_are_thinned_to_the_browser_rate() -> None:
         hub.telemetry(sample("z", k * 0.01))
     hub.flush()
     kept = json.loads(await client.next_frame() or "")["modules"]["z"]["t"]
-    assert len(kept) == 51  # a burst of 2 (the bucket starts full), then one every 20 ms
-    assert all(b - a == pytest.approx(0.02) for a, b in itertools.pairwise(kept[2:]))
+    assert hub.burst == 5  # the bucket starts full: 0.1 s of samples at the cap
+    assert 50 <= len(kept) <= 50 + hub.burst
+    steady = [t for t in kept if t >= 0.2]  # once the burst is spent: one every 20 ms
+    assert all(b - a == pytest.approx(0.02) for a, b in itertools.pairwise(steady))
 
 
 async def test_a_jittery_stream_at_the_cap_passes_whole() -> None:

@@ -82,15 +82,16 @@ class Client:
         self._ready.set()
 
 
-#: Samples a module may send in a burst after a gap (absorbs jitter of a stream at the cap).
-_BURST = 2.0
+#: How much of a stream's timing jitter the thinning absorbs: a module may send a burst of
+#: the samples of this many seconds at the cap after a gap (a late publisher catching up).
+_JITTER_S = 0.1
 
 
 @dataclass
 class _ModuleBuffer:
     columns: dict[str, list[Any]] = field(default_factory=dict)
     last_t: float | None = None
-    credit: float = _BURST
+    credit: float = 0.0
     state: str = ""
     controller: str = ""
 
@@ -100,6 +101,7 @@ class Hub:
 
     def __init__(self, *, max_rate_hz: float = 50.0, message_batch: int = 200) -> None:
         self.max_rate_hz = max_rate_hz
+        self.burst = max(2.0, max_rate_hz * _JITTER_S)
         self.message_batch = message_batch
         self.clients: set[Client] = set()
         self.samples_in = 0
@@ -125,14 +127,14 @@ class Hub:
         buffer = self._telemetry.get(key)
         if buffer is None:
             buffer = self._telemetry[key] = _ModuleBuffer(
-                {name: [] for name in (*TRACKING_FIELDS, *PNEUMATIC_FIELDS)}
+                {name: [] for name in (*TRACKING_FIELDS, *PNEUMATIC_FIELDS)}, credit=self.burst
             )
         t = sample.get("t")
         if not isinstance(t, int | float):
             return
         if buffer.last_t is not None:
             gained = max(0.0, float(t) - buffer.last_t) * self.max_rate_hz
-            buffer.credit = min(_BURST, buffer.credit + gained)
+            buffer.credit = min(self.burst, buffer.credit + gained)
         buffer.last_t = float(t)
         if buffer.credit < 1.0 - 1e-6:  # the tolerance absorbs rounding of the time stamps
             return

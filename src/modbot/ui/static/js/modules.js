@@ -38,6 +38,16 @@ export function modulesOf(store) {
   return [...found.values()];
 }
 
+// Where an agent runs: the host its registration names, else its module's, else its
+// platform's (the part of its name after '@' names the robot, not the computer).
+export function hostOf(store, agent) {
+  if (agent.properties && agent.properties.host) return agent.properties.host;
+  const id = moduleOf(agent.name);
+  const module = id && store.status && (store.status.modules || []).find((m) => m.id === id);
+  if (module && module.host) return module.host;
+  return store.platform || agent.host || "?";
+}
+
 function skillsOfModule(store, module) {
   const skills = [];
   for (const agent of store.agents.values()) {
@@ -145,7 +155,7 @@ export class ModulesPanel {
       el("tbody", {}, rows.map((agent) => el("tr", { "data-agent": agent.name },
         el("td", {}, el("b", { text: agent.local })),
         el("td", { text: moduleOf(agent.name) || "—" }),
-        el("td", { text: agent.host || store.platform || "—" }),
+        el("td", { text: hostOf(store, agent) }),
         el("td", {}, el("span", { class: `pill pill-${agent.state === "registered" ? "active" : agent.state}`, text: agent.state === "registered" ? "active" : `${agent.state} (${agent.reason})` })),
         el("td", {}, agent.areas.map((a) => el("span", { class: "chip", text: a }))),
         el("td", {}, agent.skills.map((s) => el("span", { class: "chip", text: s })))))));
@@ -157,7 +167,7 @@ export class ModulesPanel {
 
     const hosts = new Map();
     for (const agent of rows) {
-      const host = agent.host || store.platform || "?";
+      const host = hostOf(store, agent);
       if (!hosts.has(host)) hosts.set(host, []);
       hosts.get(host).push(agent);
     }

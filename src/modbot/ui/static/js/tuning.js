@@ -60,8 +60,9 @@ export class TuningPanel {
     entry.current = status;
     entry.kind.value = status.controller;
     entry.gains.replaceChildren(...Object.entries(status.gains || {}).map(([name, value]) => {
-      const input = el("input", { type: "text", value: String(value), "data-gain": name, "data-testid": `gain-${entry.id}-${name}` });
-      input.addEventListener("input", () => input.classList.toggle("changed", parseFloat(input.value) !== value));
+      const shown = String(Number(Number(value).toPrecision(6)));
+      const input = el("input", { type: "text", value: shown, title: String(value), "data-gain": name, "data-testid": `gain-${entry.id}-${name}` });
+      input.addEventListener("input", () => input.classList.toggle("changed", input.value.trim() !== shown));
       return el("label", { class: "gain" }, name, input);
     }));
     const loop = status.loop || status.loop_statistics || status.statistics || null;
