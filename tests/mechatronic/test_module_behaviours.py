@@ -135,3 +135,29 @@ def test_a_module_refuses_what_would_take_it_beyond_its_travel() -> None:
     assert "module 'x'" in beyond and "0.35 is outside its travel [0, 0.3]" in beyond
     assert "trajectory of module 'y'" in others
     assert "in the past" in late
+
+
+def test_the_resource_agents_stop_latches_until_the_controller_is_told_to_hold() -> None:
+    from modbot.agents import RequestFailed
+    from modbot.mechatronic.names import resource_agent_name
+
+    cell = cell_of("cartesian_3dof")
+
+    async def body(handle, user, clock):
+        await clock.sleep(1.0)
+        resource, control = resource_agent_name("x"), control_agent_name("x")
+        await user.request(resource, "stop")
+        await clock.sleep(0.2)
+        joint = handle.cell.joint("x")
+        valve = float(handle.cell.world.valve_commands[joint])
+        centre = float(handle.cell.world.valve_centres[joint])
+        stopped = (await user.request(control, "status"))["state"]
+        with pytest.raises(RequestFailed, match="stopped"):
+            await user.request(resource, "set_valve", {"volts": 6.0})
+        position = await user.request(control, "hold", {"position": 0.05})
+        await clock.sleep(2.0)
+        return valve, centre, stopped, position, handle.cell.true_position("x")
+
+    valve, centre, stopped, position, final = run_robot(body, cell)
+    assert valve == centre and stopped == "stopped"
+    assert position == 0.05 and final == pytest.approx(0.05, abs=0.5e-3)

@@ -50,6 +50,8 @@ from modbot.motion import (
 #: Peak speed of the module's own moves (initiative, home) as a fraction of its limit.
 OWN_MOVE_SPEED_FRACTION = 0.2
 OWN_MOVE_MIN_S = 0.5
+#: A hold this far from where the joint is (m or rad) is reached by a smooth move.
+HOLD_STEP_LIMIT = {"P": 1e-3, "R": 1e-2}
 _TRAVEL_TOLERANCE = 1e-9
 
 
@@ -324,19 +326,29 @@ class ModuleController(Agent):
             raise ModuleError(f"module {self.module_id!r}: force_ff must be a finite number")
 
     def _hold(self, position: float | None = None, force_ff: float = 0.0) -> float:
-        """Hold a position (default: where the joint is now), with a static force."""
-        if position is None:
-            assert self.loop is not None and self.resource is not None
-            snapshot = self.loop.snapshot
-            measured = (
-                snapshot.position
-                if snapshot is not None
-                else self.resource.hardware.read_sensors().position
+        """Hold a position (default: where the joint is now), with a static force.
+
+        A position away from the joint is reached along the module's own smooth move, not
+        as a step.
+        """
+        assert self.loop is not None and self.resource is not None
+        snapshot = self.loop.snapshot
+        measured = (
+            snapshot.position
+            if snapshot is not None
+            else self.resource.hardware.read_sensors().position
+        )
+        target = min(max(measured, self.low), self.high) if position is None else float(position)
+        hold = JointReference(target, force_ff=force_ff)
+        if abs(target - measured) > HOLD_STEP_LIMIT[self.resource.module_type.joint]:
+            move = self._own_move(measured, target, now=self.clock.now())
+            move["trajectory"] = point_to_point(
+                self.module_id, measured, target, move["trajectory"].end_time, force_ff
             )
-            position = min(max(measured, self.low), self.high)
-        hold = JointReference(float(position), force_ff=force_ff)
-        self._swap(mode="hold", trajectory=None, hold=hold)
-        return float(position)
+            self._swap(**{**move, "hold": hold, "task_id": "hold"})
+        else:
+            self._swap(mode="hold", trajectory=None, hold=hold)
+        return target
 
     def _check_gains(self, args: dict[str, JSONValue]) -> None:
         gains = args["gains"]

@@ -19,7 +19,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Literal
 
-from modbot.drivers import Driver
+from modbot.mechatronic.hardware import GuardedDriver
 from modbot.mechatronic.telemetry import LoopState, TelemetrySample
 from modbot.motion import Gains, JointController, JointMeasurement, JointReference, JointTrajectory
 
@@ -92,15 +92,17 @@ class LoopSnapshot:
 
 
 class ModuleLoop:
-    """The 1 kHz cycle of one module's joint.
+    """The 1 kHz cycle of one module's joint, through its resource agent's guarded driver.
 
-    ``publish(sample)`` is called every ``telemetry_every`` ticks from the loop's thread
-    (the owner hops to its event loop if that is another thread).
+    While the module is stopped (its command says so, or its resource agent latched the
+    stop) the controller is not stepped, so nothing winds up; it restarts from the measured
+    position when control resumes. ``publish(sample)`` is called every ``telemetry_every``
+    ticks from the loop's thread (the owner hops to its event loop if that is another one).
     """
 
     def __init__(
         self,
-        driver: Driver,
+        driver: GuardedDriver,
         command: LoopCommand,
         *,
         robot: str,
@@ -120,6 +122,7 @@ class ModuleLoop:
         self._applied_gains: Gains | None = command.gains
         self._serial = command.serial
         self._started = False
+        self._was_stopped = False
         self._ticks = 0
         self._sum_square = 0.0
         self._max_error = 0.0
@@ -150,12 +153,15 @@ class ModuleLoop:
         if command.serial != self._serial or not self._started:
             self._take_up(command, reading.position)
         controller = self._controller
-        if command.mode == "stopped":
+        stopped = command.mode == "stopped" or self.driver.stopped
+        if stopped:
             self.driver.stop()
             reference = JointReference(reading.position)
             volts = controller.model.actuator.valve.command_centre_v
             state: LoopState = "stopped"
         else:
+            if self._was_stopped:
+                controller.reset(reading.position)
             reference = self._reference(command, t)
             measurement = JointMeasurement(
                 reading.position, reading.pressure_a, reading.pressure_b, reading.acceleration
@@ -165,6 +171,7 @@ class ModuleLoop:
             following = command.mode == "follow" and t <= command.end_time + 1e-9
             state = "following" if following else "holding"
             self._track(command, t, reading.position - reference.position)
+        self._was_stopped = stopped
         velocity = controller.estimator.velocity
         self.snapshot = LoopSnapshot(
             t, reading.position, velocity, reference.position, volts, state
