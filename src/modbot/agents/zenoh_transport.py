@@ -14,8 +14,10 @@ register in the yellow pages nor make an agent act. A liveliness token vanishing
 counts as a leave once a liveliness query confirms no such token is left, so a rogue
 cannot fake a leave by declaring and dropping a token of the same name.
 
-Zenoh callbacks run on Zenoh's network threads; they only check the tag, copy the bytes and
-hand them to the event loop with ``call_soon_threadsafe`` — a slow agent never stalls Zenoh.
+Zenoh callbacks run on Zenoh's threads; they only check the tag, copy the bytes and hand
+them to the event loop with ``call_soon_threadsafe`` — a slow agent never stalls Zenoh.
+(Running them directly on Zenoh's network thread, ``indirect=False``, saved no latency
+here and cut pipelined throughput by a third: the network thread then queues for the GIL.)
 
 Configuration is built in code (`zenoh_config`): peer or client mode, ``tcp/127.0.0.1``
 endpoints, multicast scouting **off** unless ``scout=True`` (for LANs; Zenoh's stock
@@ -79,15 +81,6 @@ def zenoh_config(
     config.insert_json5("scouting/multicast/enabled", json.dumps(scout))
     config.insert_json5("transport/link/tx/lease", json.dumps(lease_ms))
     return config
-
-
-def _direct(callback: Callable[[zenoh.Sample], None]) -> Any:
-    """Run ``callback`` on Zenoh's own network thread instead of a relay Python thread.
-
-    Our callbacks only check a tag and hand bytes to the event loop (microseconds), and the
-    relay thread costs a second thread switch per message (≈0.1 ms measured here).
-    """
-    return zenoh.handlers.Callback(callback, indirect=False)
 
 
 class ZenohTransport(Transport):
@@ -183,7 +176,7 @@ class ZenohTransport(Transport):
                 return
             self._call_in_loop(self._on_message, agent, payload)
 
-        subscriber = session.declare_subscriber(key, _direct(on_sample))
+        subscriber = session.declare_subscriber(key, on_sample)
         token = session.liveliness().declare_token(self._alive_key(agent.name))
         self._inboxes[agent.name] = (subscriber, token)
 
@@ -289,7 +282,7 @@ class ZenohTransport(Transport):
             self._call_in_loop(subscription.push, key[len(prefix) :], value)
 
         self._topic_subscribers[id(subscription)] = session.declare_subscriber(
-            prefix + pattern, _direct(on_sample)
+            prefix + pattern, on_sample
         )
         return subscription
 
