@@ -11,6 +11,7 @@ sender can still be read, `MalformedMessage` carries it so the platform can answ
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import pydantic_core
@@ -142,8 +143,8 @@ def _from_wire(wire: dict[str, Any]) -> AclMessage:
         raise MessageError("reply-to: expected a list of agent names")
     return AclMessage(
         act,
-        AgentId(sender),
-        tuple(AgentId(r) for r in receivers),
+        _agent_id(sender),
+        tuple(_agent_id(r) for r in receivers),
         wire.get("content"),
         language=wire.get("language"),
         ontology=wire.get("ontology"),
@@ -152,8 +153,14 @@ def _from_wire(wire: dict[str, Any]) -> AclMessage:
         reply_with=wire.get("reply-with"),
         in_reply_to=wire.get("in-reply-to"),
         reply_by=float(reply_by) if reply_by is not None else None,
-        reply_to=tuple(AgentId(r) for r in reply_to),
+        reply_to=tuple(_agent_id(r) for r in reply_to),
     )
+
+
+@functools.lru_cache(maxsize=4096)
+def _agent_id(name: str) -> AgentId:
+    """Validated ids of the names seen lately (each is checked once, not per message)."""
+    return AgentId(name)
 
 
 def _malformed(raw: dict[str, Any], reason: str) -> MalformedMessage:
