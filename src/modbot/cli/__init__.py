@@ -17,7 +17,9 @@ from collections.abc import Sequence
 from modbot.errors import ModbotError
 
 # Subcommand modules under modbot.cli, in the order `modbot --help` lists them.
-_COMMAND_MODULES: tuple[str, ...] = ("demo", "inspect", "simulate", "world", "agents", "serve")
+_COMMAND_MODULES: tuple[str, ...] = (
+    "demo", "inspect", "simulate", "world", "module", "leader", "follow", "agents", "serve"
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

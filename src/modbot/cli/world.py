@@ -36,6 +36,18 @@ def add_network_arguments(parser: argparse.ArgumentParser, *, listener: bool) ->
     )
 
 
+def add_realtime_argument(parser: argparse.ArgumentParser) -> None:
+    """``--realtime-priority``: the SCHED_FIFO priority of the 1 kHz thread (0: none)."""
+    parser.add_argument(
+        "--realtime-priority",
+        type=int,
+        default=50,
+        metavar="N",
+        help="SCHED_FIFO priority of the 1 kHz thread where permitted (default 50; 0 runs it "
+        "at normal priority)",
+    )
+
+
 def network_options(args: argparse.Namespace, *, listener: bool) -> Any:
     """The `NetworkOptions` the parsed network arguments ask for."""
     from modbot.runtime.network import options_for
@@ -66,6 +78,7 @@ def register(subparsers: Any) -> None:
         metavar="S",
         help="centre a module's valve when it sent no command for this long (default 0.1 s)",
     )
+    add_realtime_argument(parser)
     parser.set_defaults(func=run)
 
 
@@ -83,5 +96,6 @@ def run(args: argparse.Namespace) -> int:
             friction_scale=args.friction_scale,
             seed=args.seed,
             valve_timeout_s=args.valve_timeout,
+            realtime_priority=args.realtime_priority or None,
         )
     )

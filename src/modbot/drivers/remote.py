@@ -88,9 +88,7 @@ def valve_from_json(value: Any, where: str) -> float:
 
 def _is_number(value: object) -> TypeGuard[float]:
     """A finite JSON number (a bool is not one)."""
-    return (
-        isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-    )
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,7 @@ from modbot.agents import Platform
 from modbot.agents.clock import run_realtime
 from modbot.mechatronic.names import check_name, world_presence_topic
 from modbot.runtime.network import NetworkOptions, wait_for_signal
+from modbot.runtime.realtime import prepare_realtime_process
 from modbot.runtime.world_agent import WorldAgent, world_agent_name
 from modbot.runtime.world_server import WorldServer
 
@@ -36,6 +37,7 @@ class WorldOptions:
     friction_scale: float = 1.0
     seed: int | None = None
     valve_timeout_s: float = 0.1
+    realtime_priority: int | None = 50
 
 
 async def _announce_presence(server: WorldServer, platform: Platform, robot: str) -> None:
@@ -59,6 +61,7 @@ async def serve_world(options: WorldOptions) -> int:
     """Run the world until signalled; returns the exit status."""
     from modbot.model import load
 
+    prepare_realtime_process(options.realtime_priority)
     robot_name = check_name(options.robot, "robot")
     robot = load(options.file)
     server = WorldServer(
@@ -68,6 +71,7 @@ async def serve_world(options: WorldOptions) -> int:
         friction_scale=options.friction_scale,
         noise_seed=options.seed,
         valve_timeout_s=options.valve_timeout_s,
+        realtime_priority=options.realtime_priority,
     )
     platform = Platform(f"world-{robot_name}", options.network.transport())
     await platform.start()

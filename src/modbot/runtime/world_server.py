@@ -44,8 +44,10 @@ if TYPE_CHECKING:
 
 _log = logging.getLogger(__name__)
 
-#: The longest stretch of world time one tick may integrate after the loop fell behind.
-MAX_CATCH_UP_S = 1.0
+#: The longest stretch of world time one tick integrates after the loop fell behind; a longer
+#: stall of the world process (descheduled, swapped out) lets world time slip instead of
+#: integrating the stall open-loop in one go — physics that no real robot would have had.
+MAX_CATCH_UP_S = 0.02
 
 
 @dataclass
@@ -118,7 +120,7 @@ class WorldServer:
         self._flush_pending = False
         self._flush_lock = threading.Lock()
         self.watchdog_trips = 0
-        self.catch_up_clipped = 0
+        self.slipped_s = 0.0
         self.published = 0
 
     # -- lifecycle (event-loop side) --------------------------------------------------------
@@ -174,8 +176,9 @@ class WorldServer:
         self._last_deadline = deadline
         periods = max(1, round((deadline - last) / self.period_s))
         if periods * self.period_s > MAX_CATCH_UP_S:
-            periods = round(MAX_CATCH_UP_S / self.period_s)
-            self.catch_up_clipped += 1
+            allowed = round(MAX_CATCH_UP_S / self.period_s)
+            self.slipped_s += (periods - allowed) * self.period_s
+            periods = allowed
         now = time.monotonic()
         with self._lock:
             for wires in self.modules.values():
@@ -298,7 +301,7 @@ class WorldServer:
                 for wires in self.modules.values()
             ],
             "watchdog_trips": self.watchdog_trips,
-            "catch_up_clipped": self.catch_up_clipped,
+            "slipped_s": self.slipped_s,
             "published_batches": self.published,
             "loop": self._loop.statistics().as_dict(),
             "loop_error": None if self._loop.error is None else repr(self._loop.error),
