@@ -26,7 +26,7 @@ from typing import Any
 
 from modbot.agents.agent import Agent
 from modbot.agents.aid import AgentId, as_agent_id
-from modbot.agents.errors import AgentError, SkillError
+from modbot.agents.errors import AgentError, ProtocolError, SkillError
 from modbot.agents.message import AclMessage, JSONValue, Performative
 from modbot.agents.skills import Skill, SkillSpec, native_skill
 from modbot.agents.subscription import Subscription, notify
@@ -368,6 +368,17 @@ class YellowPagesClient:
         self.agent = agent
         self.directory = directory
 
+    def _expect(self, value: Any, kind: type, action: str) -> Any:
+        if not isinstance(value, kind):
+            raise ProtocolError(
+                f"yellow pages {self.directory}: {action} answered {value!r}, expected a "
+                f"{kind.__name__} (is it a modbot YellowPages agent?)",
+                receiver=self.directory.name,
+                action=action,
+                reason="unexpected answer",
+            )
+        return value
+
     async def register(
         self,
         areas: list[str] | None = None,
@@ -397,7 +408,7 @@ class YellowPagesClient:
         granted = await self.agent.request(
             self.directory, "register", {"registration": payload}, timeout=timeout
         )
-        assert isinstance(granted, dict)
+        granted = self._expect(granted, dict, "register")
         self.agent.platform.keep_registered(
             self.directory, self.agent.aid, float(granted["lease"]), reregister
         )
@@ -425,22 +436,19 @@ class YellowPagesClient:
         if area is not None:
             args["area"] = area
         found = await self.agent.request(self.directory, "search", args, timeout=timeout)
-        assert isinstance(found, list)
-        return [Registration.from_json(r) for r in found]
+        return [Registration.from_json(r) for r in self._expect(found, list, "search")]
 
     async def skills_of(self, agent: AgentId | str, *, timeout: float = 2.0) -> list[SkillSpec]:
         """The skills ``agent`` registered."""
         found = await self.agent.request(
             self.directory, "skills_of", {"agent": as_agent_id(agent).name}, timeout=timeout
         )
-        assert isinstance(found, list)
-        return [SkillSpec.from_json(s) for s in found]
+        return [SkillSpec.from_json(s) for s in self._expect(found, list, "skills_of")]
 
     async def areas(self, *, timeout: float = 2.0) -> dict[str, int]:
         """Areas with registered agents and their member counts."""
         found = await self.agent.request(self.directory, "areas", {}, timeout=timeout)
-        assert isinstance(found, dict)
-        return {str(k): int(v) for k, v in found.items()}
+        return {str(k): int(v) for k, v in self._expect(found, dict, "areas").items()}
 
     async def subscribe(
         self,
