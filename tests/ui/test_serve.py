@@ -10,6 +10,10 @@ from __future__ import annotations
 
 import asyncio
 import json
+import os
+import socket
+import subprocess
+import sys
 import threading
 import time
 import urllib.error
@@ -121,3 +125,19 @@ def test_serve_over_zenoh_recognises_checks_and_tunes(endpoint: str) -> None:
         records = call(url, "/api/messages", None)[1]["records"]
         subjects = {r["subject"] for r in records}
         assert {"status", "set_gains"} <= subjects  # seen on the wire by the sniffer
+
+
+def test_a_taken_port_is_one_line_naming_it() -> None:
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        run = subprocess.run(
+            [sys.executable, "-m", "modbot", "serve", "--port", str(port), "--connect",
+             "tcp/127.0.0.1:9"],
+            env={**os.environ, "MODBOT_PLATFORM_KEY": KEY}, capture_output=True, text=True,
+            timeout=60, check=False,
+        )
+    assert run.returncode == 2
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and f"cannot listen on 127.0.0.1:{port}" in lines[0]

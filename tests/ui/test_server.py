@@ -227,6 +227,13 @@ def test_a_pulled_module_is_lost_and_the_robot_re_derived(
     wait_until(whole, 10, "re-derivation with the module put back")
 
 
+def test_stop_with_no_task_running_answers_what_it_stopped(client: TestClient) -> None:
+    answer = client.post("/api/task/stop")
+    assert answer.status_code == 200
+    assert answer.json() == {"action": "stop", "result": {"stopped": None}}
+    assert client.post("/api/task/fly").status_code == 404
+
+
 def test_an_unknown_bench_module_is_refused(client: TestClient) -> None:
     answer = client.post("/api/bench/nope/pull")
     assert answer.status_code == 409 and "'nope'" in answer.json()["detail"]["reason"]
