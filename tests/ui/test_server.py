@@ -76,6 +76,29 @@ def test_snapshot_shows_the_modules_agents_hosts_and_areas(client: TestClient) -
     assert snapshot["bench"] == {"modules": CHAIN, "pulled": []}
 
 
+def test_every_platform_and_the_agents_it_hosts_are_shown(
+    client: TestClient, robot: RobotThread
+) -> None:
+    assert robot.agent is not None
+    view = robot.agent.view
+    wait_until(lambda: len(view.platforms) == 1 + len(CHAIN), 10, "a survey of the platforms")
+    platforms = client.get("/api/snapshot").json()["platforms"]
+    pc = {a["name"] for a in platforms["pc"]["agents"]}
+    assert {names.YELLOW_PAGES, names.leader_agent_name(), robot.agent.name, "ams@pc"} <= pc
+    modules = {m["id"]: m for m in client.get("/api/snapshot").json()["robots"][
+        names.DEFAULT_ROBOT]["modules"]}
+    for module_id in CHAIN:
+        hosted = platforms[modules[module_id]["host"]]
+        assert hosted["reachable"] is True
+        assert {names.resource_agent_name(module_id), names.control_agent_name(module_id)} <= {
+            a["name"] for a in hosted["agents"]
+        }
+    housekeeping = [r for r in robot.agent.messages.housekeeping if r["subject"] == "describe"]
+    assert housekeeping  # the surveys never crowd the conversations out
+    assert not [r for r in robot.agent.messages.records if r["subject"] == "describe"
+                and r["sender"].startswith("ams@")]
+
+
 def test_the_model_shown_is_the_recognised_robot(client: TestClient) -> None:
     model = client.get("/api/snapshot").json()["models"][names.DEFAULT_ROBOT]
     assert model["geometry"] == CASE_STUDY.geometry == "cartesian"

@@ -29,6 +29,8 @@ from modbot.ui.state import DashboardState
 logger = logging.getLogger(__name__)
 
 _RETRY_S = 0.5
+_SURVEY_PERIOD_S = 3.0
+_SURVEY_TIMEOUT_S = 1.5
 _SHORT_TIMEOUT_S = 3.0
 #: How long a follow may take beyond its last knot time before we give up waiting.
 _RUN_MARGIN_S = 30.0
@@ -87,6 +89,7 @@ class DashboardAgent(Agent):
         self.spawn(self._pump_status(status), name="robot status")
         self.spawn(self._watch_membership(), name="membership")
         self.spawn(self._first_status(), name="first status")
+        self.spawn(self._survey_platforms(), name="platform survey")
         if platform.tap is not None:
             platform.tap.listen(self._on_tap)
 
@@ -130,6 +133,28 @@ class DashboardAgent(Agent):
             if isinstance(status, dict):
                 self.on_status(status)
             return
+
+    async def _survey_platforms(self) -> None:
+        """Every few seconds, ask each known platform's ``ams`` which agents it hosts.
+
+        The yellow pages list the agents that offer skills; a platform also hosts the
+        yellow pages themselves, distribution agents, this dashboard. Hosts are this
+        platform, the hosts the registrations name, and the modules' hosts.
+        """
+        while True:
+            hosts = {self.platform.name} | self.view.hosts()
+            for host in sorted(hosts):
+                try:
+                    described = await self.request(
+                        f"ams@{host}", "describe", {}, timeout=_SURVEY_TIMEOUT_S
+                    )
+                except ProtocolError as error:
+                    changed = self.view.on_platform(host, None, str(error))
+                else:
+                    changed = self.view.on_platform(host, described, "")
+                if changed:
+                    self.hub.event("platforms", platforms=self.view.platforms)
+            await self.clock.sleep(_SURVEY_PERIOD_S)
 
     async def _watch_membership(self) -> None:
         """Follow the yellow pages' membership notices; resubscribe if they go away."""

@@ -44,14 +44,19 @@ def record_of(time: float, message: AclMessage) -> dict[str, Any]:
     }
 
 
-#: Subjects of platform housekeeping, kept apart so they never push conversations out.
-HOUSEKEEPING = frozenset({"renew"})
+def is_housekeeping(record: dict[str, Any]) -> bool:
+    """Lease renewals and platform surveys (``describe`` to or from an ``ams`` agent)."""
+    if record["subject"] == "renew":
+        return True
+    parties = [record["sender"], *record["receivers"]]
+    return record["subject"] == "describe" and any(p.startswith("ams@") for p in parties)
 
 
 class MessageLog:
     """The last ``maxlen`` records, deduplicated: a message seen leaving one platform and
-    arriving at another is shown once. Lease renewals (a few per second per platform) are
-    kept in a short log of their own, so hours of them never push a conversation out."""
+    arriving at another is shown once. Housekeeping (lease renewals, a few per second per
+    platform; platform surveys) is kept in a short log of its own, so hours of it never push
+    a conversation out."""
 
     def __init__(self, maxlen: int = 2000, housekeeping: int = 200) -> None:
         self.records: deque[dict[str, Any]] = deque(maxlen=maxlen)
@@ -73,7 +78,8 @@ class MessageLog:
         record = record_of(time, message)
         self.total += 1
         record["seq"] = self.total
-        (self.housekeeping if record["subject"] in HOUSEKEEPING else self.records).append(record)
+        record["housekeeping"] = is_housekeeping(record)
+        (self.housekeeping if record["housekeeping"] else self.records).append(record)
         return record
 
     def select(

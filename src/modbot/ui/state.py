@@ -24,6 +24,7 @@ class DashboardState:
     models: dict[str, dict[str, Any]] = field(default_factory=dict)
     runs: dict[str, dict[str, Any]] = field(default_factory=dict)
     history: deque[dict[str, Any]] = field(default_factory=lambda: deque(maxlen=50))
+    platforms: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def on_membership(self, notice: dict[str, Any], now: float) -> dict[str, Any] | None:
         """Apply a yellow-pages notice; returns the agent's new entry (None if malformed)."""
@@ -72,6 +73,47 @@ class DashboardState:
             )
         return changed
 
+    def hosts(self) -> set[str]:
+        """Every host (platform) the registrations and the robots' modules name."""
+        found = set()
+        for entry in self.agents.values():
+            host = (entry.get("properties") or {}).get("host")
+            if isinstance(host, str) and host:
+                found.add(host)
+        for status in self.robots.values():
+            for module in status.get("modules", []):
+                if isinstance(module, dict) and module.get("host"):
+                    found.add(str(module["host"]))
+        return found
+
+    def on_platform(self, host: str, described: Any, problem: str) -> bool:
+        """Apply a platform's ``describe`` answer (None: it did not answer); True if changed."""
+        if isinstance(described, dict):
+            entry: dict[str, Any] = {
+                "platform": host,
+                "reachable": True,
+                "transport": described.get("transport"),
+                "clock": described.get("clock"),
+                "agents": [
+                    {
+                        "name": a.get("name"),
+                        "class": a.get("class"),
+                        "state": a.get("state"),
+                        "skills": [s.get("name") for s in a.get("skills", [])
+                                   if isinstance(s, dict)],
+                    }
+                    for a in described.get("agents", [])
+                    if isinstance(a, dict)
+                ],
+            }
+        else:
+            previous = self.platforms.get(host)
+            entry = {**(previous or {"platform": host, "agents": []}),
+                     "reachable": False, "problem": problem}
+        changed = self.platforms.get(host) != entry
+        self.platforms[host] = entry
+        return changed
+
     def areas(self) -> dict[str, int]:
         """Yellow-pages areas with their registered (not lost) member counts."""
         counts: dict[str, int] = {}
@@ -91,6 +133,7 @@ class DashboardState:
             "models": self.models,
             "runs": self.runs,
             "history": list(self.history),
+            "platforms": self.platforms,
         }
 
 

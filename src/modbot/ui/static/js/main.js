@@ -67,6 +67,7 @@ function onSnapshot(snapshot) {
   store.model = snapshot.models[snapshot.robot] || null;
   store.messages = snapshot.messages || [];
   store.bench = snapshot.bench;
+  store.platforms = snapshot.platforms || {};
   store.modelProblem = snapshot.model_problem;
   redrawAll();
 }
@@ -143,6 +144,7 @@ function dispatch(event) {
     case "messages": panels.messages.add(event.records); break;
     case "run": panels.task.onRun(event); break;
     case "bench": store.bench = event.bench; panels.modules.update(); break;
+    case "platforms": store.platforms = event.platforms; panels.modules.update(); break;
     default: break;
   }
 }

@@ -44,17 +44,17 @@ export class MessagesPanel {
     pause.addEventListener("click", () => { this.paused = !this.paused; pause.textContent = this.paused ? "resume" : "pause"; if (!this.paused) this.draw(); });
   }
 
-  // Conversations and lease renewals are kept apart, so renewals never push talk out.
+  // Conversations and housekeeping are kept apart, so housekeeping never pushes talk out.
   reset(records) {
-    this.records = records.filter((r) => r.subject !== "renew").slice(-2000);
-    this.renewals = records.filter((r) => r.subject === "renew").slice(-200);
+    this.records = records.filter((r) => !r.housekeeping).slice(-2000);
+    this.renewals = records.filter((r) => r.housekeeping).slice(-200);
     this.options(); this.draw(); this.recent();
   }
 
-  // The Operate page's short list of the latest conversations (lease renewals left out).
+  // The Operate page's short list of the latest conversations (housekeeping left out).
   recent() {
     const root = document.getElementById("recent-messages");
-    const shown = this.records.filter((r) => r.subject !== "renew").slice(-9).reverse();
+    const shown = this.records.filter((r) => !r.housekeeping).slice(-9).reverse();
     const t = (r) => new Date(r.time * 1000).toLocaleTimeString([], { hour12: false });
     root.replaceChildren(...shown.map((r) => {
       const msg = document.createElement("div");
@@ -75,7 +75,7 @@ export class MessagesPanel {
   }
 
   add(records) {
-    for (const r of records) (r.subject === "renew" ? this.renewals : this.records).push(r);
+    for (const r of records) (r.housekeeping ? this.renewals : this.records).push(r);
     if (this.records.length > 2000) this.records.splice(0, this.records.length - 2000);
     if (this.renewals.length > 200) this.renewals.splice(0, this.renewals.length - 200);
     this.options();

@@ -163,18 +163,30 @@ export class ModulesPanel {
     const areas = document.getElementById("areas");
     const names = Object.keys(store.areas).sort();
     areas.replaceChildren(...(names.length ? names.map((name) => el("div", { class: `area${name.includes("/") ? " nested" : ""}` },
-      el("b", { text: name }), el("span", { class: "muted", text: ` · ${store.areas[name]} agents` }))) : [el("span", { class: "muted", text: "no registrations yet" })]));
+      el("b", { text: name }), el("span", { class: "muted", text: ` · ${store.areas[name]} agent${store.areas[name] === 1 ? "" : "s"}` }))) : [el("span", { class: "muted", text: "no registrations yet" })]));
 
+    this.hosts(rows, modules);
+  }
+
+  // Every platform (computer) and all the agents it hosts, as its ams agent describes
+  // them — the yellow pages, distribution agents and this dashboard included.
+  hosts(rows, modules) {
+    const store = this.store;
     const hosts = new Map();
     for (const agent of rows) {
       const host = hostOf(store, agent);
-      if (!hosts.has(host)) hosts.set(host, []);
-      hosts.get(host).push(agent);
+      if (!hosts.has(host)) hosts.set(host, { agents: agent ? [{ name: agent.name, class: "", state: agent.state }] : [] });
+      else hosts.get(host).agents.push({ name: agent.name, class: "", state: agent.state });
     }
-    for (const module of modules) {
-      if (module.host && !hosts.has(module.host)) hosts.set(module.host, []);
-    }
-    document.getElementById("hosts").replaceChildren(...[...hosts.entries()].map(([host, agents]) =>
-      el("div", { class: "area" }, el("b", { text: host }), el("div", {}, agents.map((a) => el("span", { class: "chip", text: a.local }))))));
+    for (const module of modules) if (module.host && !hosts.has(module.host)) hosts.set(module.host, { agents: [] });
+    for (const [host, platform] of Object.entries(store.platforms || {})) hosts.set(host, platform);
+    const names = [...hosts.keys()].sort((a, b) => (a === store.platform ? -1 : b === store.platform ? 1 : a.localeCompare(b)));
+    document.getElementById("hosts").replaceChildren(...names.map((host) => {
+      const p = hosts.get(host);
+      const note = p.reachable === false ? " · not answering" : p.transport ? ` · ${p.transport.replace("Transport", "")} · ${p.clock} clock` : "";
+      return el("div", { class: `area${p.reachable === false ? " unreachable" : ""}`, "data-host": host },
+        el("b", { text: host }), el("span", { class: "muted", text: note }),
+        el("div", {}, (p.agents || []).map((a) => el("span", { class: "chip", title: `${a.class || ""} ${a.state || ""}`.trim(), text: a.name.split("@")[0] }))));
+    }));
   }
 }
