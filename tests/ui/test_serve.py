@@ -122,6 +122,15 @@ def test_serve_over_zenoh_recognises_checks_and_tunes(endpoint: str) -> None:
         after = call(url, "/api/modules/x/control")[1]["status"]["gains"]
         assert after[name] == pytest.approx(gains[name] + 1.0)
 
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and "pc" not in call(url, "/api/snapshot")[1][
+                "platforms"]:
+            time.sleep(0.2)
+        platforms = call(url, "/api/snapshot")[1]["platforms"]
+        assert {names.YELLOW_PAGES, names.leader_agent_name()} <= {
+            a["name"] for a in platforms["pc"]["agents"]
+        }  # found through its liveliness token, though it registered no host
+
         records = call(url, "/api/messages", None)[1]["records"]
         subjects = {r["subject"] for r in records}
         assert {"status", "set_gains"} <= subjects  # seen on the wire by the sniffer

@@ -139,10 +139,15 @@ class DashboardAgent(Agent):
 
         The yellow pages list the agents that offer skills; a platform also hosts the
         yellow pages themselves, distribution agents, this dashboard. Hosts are this
-        platform, the hosts the registrations name, and the modules' hosts.
+        platform, the hosts the registrations name, the modules' hosts, every platform
+        whose ``ams`` was seen talking (lease renewals) in the sequence view, and over Zenoh
+        every platform whose ``ams`` holds a liveliness token (``remote_agents``).
         """
         while True:
-            hosts = {self.platform.name} | self.view.hosts()
+            present: set[str] = getattr(self.platform.transport, "remote_agents", set())
+            hosts = {self.platform.name} | self.view.hosts() | self.messages.platforms() | {
+                name[len("ams@"):] for name in present if name.startswith("ams@")
+            }
             for host in sorted(hosts):
                 try:
                     described = await self.request(

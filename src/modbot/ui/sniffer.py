@@ -82,6 +82,14 @@ class MessageLog:
         (self.housekeeping if record["housekeeping"] else self.records).append(record)
         return record
 
+    def platforms(self) -> set[str]:
+        """The platforms whose ``ams`` agent sent a recorded message (its renewals)."""
+        return {
+            str(r["sender"])[len("ams@"):]
+            for r in (*self.housekeeping, *self.records)
+            if str(r["sender"]).startswith("ams@")
+        }
+
     def select(
         self, protocol: str | None = None, agent: str | None = None, limit: int = 500
     ) -> list[dict[str, Any]]:
