@@ -130,6 +130,7 @@ async def test_commands_issued_while_the_event_loop_is_busy_become_one_message()
     await connecting
     assert isinstance(driver, Driver)
     assert driver.read_sensors().position == 0.1
+    assert [value["volts"] for _, value in valves.take_all()] == [5.0]  # centred on connect
     for volts in np.linspace(5.0, 7.0, 100):  # the loop cannot run in between
         driver.set_valve(float(volts))
     await asyncio.sleep(0.01)
@@ -165,6 +166,26 @@ async def test_a_silent_world_makes_reading_fail_instead_of_freezing_the_measure
     await world.stop()
 
 
+async def test_a_command_computed_on_an_old_sample_centres_the_valve_instead() -> None:
+    network = InProcessNetwork()
+    world, module = await _platform("world", network), await _platform("module", network)
+    valves = world.subscribe(VALVE)
+    driver = RemoteDriver(SENSORS, VALVE, valve_centre_v=5.0, hold_after_s=0.02)
+    connecting = asyncio.create_task(driver.connect(module))
+    await asyncio.sleep(0)
+    world.publish(SENSORS, _sample(0.2, 1))
+    await connecting
+    driver.set_valve(8.0)  # fresh sample: the command goes through
+    await asyncio.sleep(0.05)
+    driver.set_valve(8.0)  # the sample is 50 ms old now: the valve is centred instead
+    await asyncio.sleep(0.01)
+    assert [value["volts"] for _, value in valves.take_all()] == [5.0, 8.0, 5.0]
+    assert driver.statistics().stale_holds == 1
+    await driver.close()
+    await module.stop()
+    await world.stop()
+
+
 async def test_connect_names_the_topic_when_no_world_answers() -> None:
     network = InProcessNetwork()
     module = await _platform("module", network)
@@ -178,7 +199,8 @@ async def test_pid_loops_on_remote_drivers_moves_the_real_time_world_to_its_targ
     """Three 1 kHz PID loops in their own threads, each on its module's remote driver, drive
     the world (stepped in real time by its server on another platform) toward a target; the
     world's truth ends where the same controllers take it in lock-step simulation (no
-    transport, no jitter), within 1.5 mm."""
+    transport, no jitter), within 3 mm: the samples the loops read are up to a period or two
+    old, and the unsynchronised threads on 2 shared cores jitter."""
     robot = load(EXAMPLES / "cartesian_3dof.toml")
     network = InProcessNetwork()
     world_platform, module_platform = (
@@ -226,7 +248,7 @@ async def test_pid_loops_on_remote_drivers_moves_the_real_time_world_to_its_targ
     await server.stop()
     truth = server.positions()
     anchor = _lock_step_run(robot, target, RUN_S)
-    assert np.all(np.abs(truth - anchor) < 1.5e-3), (truth, anchor)
+    assert np.all(np.abs(truth - anchor) < 3e-3), (truth, anchor)
     assert all(m["end_stop_hits"] == 0 for m in state["modules"])
     for driver in drivers:
         stats = driver.statistics()

@@ -23,7 +23,7 @@ from modbot.model import load
 from modbot.runtime.network import free_local_port
 from modbot.runtime.world_agent import world_agent_name
 
-from .processes import EXAMPLES, KEY, ModbotProcess, ProcessGroup
+from .processes import EXAMPLES, KEY, ModbotProcess, process_group
 
 ROBOT = "rt1"
 ASSEMBLY = EXAMPLES / "cartesian_3dof.toml"
@@ -37,7 +37,7 @@ async def world_and_me() -> AsyncIterator[tuple[ModbotProcess, Platform, Agent]]
     platform = Platform("tester", ZenohTransport(key=PlatformKey(KEY), listen=[endpoint]))
     await platform.start()
     me = await platform.add_agent(Agent("tester"))
-    group = ProcessGroup()
+    group = process_group()
     try:
         world = group.start(
             "world", "world", str(ASSEMBLY), "--robot", ROBOT, "--connect", endpoint

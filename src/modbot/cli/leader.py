@@ -33,9 +33,10 @@ def register(subparsers: Any) -> None:
     parser.add_argument(
         "--telemetry-timeout",
         type=float,
-        default=0.5,
+        default=1.0,
         metavar="S",
-        help="a module silent this long during a task is lost (default 0.5 s)",
+        help="a module whose telemetry is silent this long during a task is lost (default "
+        "1 s; a module whose process dies is noticed sooner, by its vanished presence)",
     )
     parser.add_argument("--tap", metavar="FILE", help="write every ACL message as a JSON line")
     parser.set_defaults(func=run)

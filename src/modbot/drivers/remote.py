@@ -14,11 +14,16 @@ by the platform's asyncio loop; the two meet only through a reference swap and a
   never queues them); `read_sensors` returns the cache at once;
 * `set_valve` stores the command and, unless a send is already pending, asks the event loop
   to publish it — a burst of commands while the loop is busy becomes one message carrying
-  the newest value.
+  the newest value. With ``publish_from_caller=True`` (for transports whose publish may be
+  called from any thread, as Zenoh's) the command goes out from the loop's thread at once:
+  one hop through the event loop less per tick, in latency and in CPU.
 
-A cache older than ``stale_after_s`` means the world (or the network) is gone: reading then
-raises `RemoteDriverError`, which stops the control loop and puts the module in its safe
-state, instead of controlling on a frozen measurement.
+Two ages of the cached sample matter. Beyond ``hold_after_s`` (a few loop periods) a valve
+command would be computed from a measurement the joint has long left behind — on a loaded
+machine the event loop that delivers samples can starve for 100 ms while the real-time loop
+keeps running — so `set_valve` centres the valve instead until fresh samples come, and
+counts it. Beyond ``stale_after_s`` the world (or the network) is gone: reading raises
+`RemoteDriverError`, which stops the control loop and puts the module in its safe state.
 """
 
 from __future__ import annotations
@@ -98,8 +103,10 @@ class RemoteDriverStatistics:
     ``received``: samples that arrived; ``gaps``: samples the world sent that never arrived
     (sequence numbers skipped); ``repeated_reads``: reads that returned the same sample as
     the read before (no new one arrived within a loop period); ``commands``: valve commands
-    published (after coalescing). ``latency`` is arrival time − sample time: what the
-    transport and the two event loops add, without the phase between the two periodic loops.
+    published (after coalescing); ``stale_holds``: commands replaced by the valve centre
+    because the newest sample was older than ``hold_after_s``. ``latency`` is arrival time −
+    sample time: what the transport and the two event loops add, without the phase between
+    the two periodic loops.
     """
 
     received: int
@@ -108,6 +115,7 @@ class RemoteDriverStatistics:
     reads: int
     repeated_reads: int
     commands: int
+    stale_holds: int
     age_median_us: float
     age_p99_us: float
     age_max_us: float
@@ -122,6 +130,7 @@ class RemoteDriverStatistics:
             "reads": self.reads,
             "repeated_reads": self.repeated_reads,
             "commands": self.commands,
+            "stale_holds": self.stale_holds,
             "age_median_us": self.age_median_us,
             "age_p99_us": self.age_p99_us,
             "age_max_us": self.age_max_us,
@@ -136,7 +145,8 @@ class RemoteDriver:
     ``sensor_topic`` carries `reading_to_json` samples, ``valve_topic`` takes
     ``{"volts", "time"}`` commands; ``valve_centre_v`` is the command `stop` sends (the
     voltage that closes both chambers). Call `connect` on the platform's event loop before
-    the control loop starts, and `close` after it stopped.
+    the control loop starts, and `close` after it stopped. ``publish_from_caller`` says the
+    platform's transport may publish from any thread (see the module docstring).
     """
 
     def __init__(
@@ -146,10 +156,17 @@ class RemoteDriver:
         *,
         valve_centre_v: float,
         stale_after_s: float = 0.5,
+        hold_after_s: float = 0.02,
+        publish_from_caller: bool = False,
     ) -> None:
         if not (math.isfinite(valve_centre_v) and math.isfinite(stale_after_s)):
             raise RemoteDriverError(
                 f"remote driver {sensor_topic}: centre and staleness must be finite"
+            )
+        if not 0 < hold_after_s <= stale_after_s:
+            raise RemoteDriverError(
+                f"remote driver {sensor_topic}: hold_after_s={hold_after_s} must be in "
+                f"(0, stale_after_s={stale_after_s}]"
             )
         if stale_after_s <= 0:
             raise RemoteDriverError(
@@ -159,6 +176,9 @@ class RemoteDriver:
         self.valve_topic = valve_topic
         self.valve_centre_v = valve_centre_v
         self.stale_after_s = stale_after_s
+        self.hold_after_s = hold_after_s
+        self.stale_holds = 0
+        self.publish_from_caller = publish_from_caller
         self._platform: Platform | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._subscription: TopicSubscription | None = None
@@ -196,6 +216,9 @@ class RemoteDriver:
         self._receiver = self._loop.create_task(self._receive(self._subscription))
         try:
             await asyncio.wait_for(self._first_sample.wait(), first_sample_timeout_s)
+            # The first command (valve centred) comes from the event loop, so that the
+            # transport's publisher exists before any other thread publishes.
+            self._publish(self.valve_centre_v)
         except TimeoutError:
             await self.close()
             raise RemoteDriverError(
@@ -242,8 +265,12 @@ class RemoteDriver:
         with self._send_lock:
             self._send_pending = False
             volts = self._command
+        if volts is not None:
+            self._publish(volts)
+
+    def _publish(self, volts: float) -> None:
         platform = self._platform
-        if volts is None or platform is None or self._subscription is None:
+        if platform is None or self._subscription is None:
             return
         platform.publish(self.valve_topic, {"volts": volts, "time": time.time()})
         self._commands += 1
@@ -279,6 +306,14 @@ class RemoteDriver:
             raise RemoteDriverError(
                 f"remote driver {self.valve_topic!r}: not connected (call connect first)"
             )
+        latest = self._latest
+        if latest is not None and time.monotonic() - latest[2] > self.hold_after_s:
+            volts = self.valve_centre_v  # no fresh measurement: do not move the joint
+            self.stale_holds += 1
+        if self.publish_from_caller:
+            self._command = float(volts)
+            self._publish(float(volts))
+            return
         with self._send_lock:
             self._command = float(volts)
             if self._send_pending:
@@ -308,6 +343,7 @@ class RemoteDriver:
             reads=self._reads,
             repeated_reads=self._repeated,
             commands=self._commands,
+            stale_holds=self.stale_holds,
             age_median_us=float(median),
             age_p99_us=float(p99),
             age_max_us=float(worst),

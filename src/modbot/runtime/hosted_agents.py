@@ -22,6 +22,7 @@ from modbot.mechatronic.resource import ResourceAgent
 from modbot.mechatronic.runners import OnError, RealtimeRunner, Tick
 from modbot.model import ModuleReport
 from modbot.runtime.errors import RuntimeSetupError
+from modbot.runtime.network import publishes_from_any_thread
 
 
 def _check_name(given: str, expected: str, what: str) -> None:
@@ -72,6 +73,7 @@ class HostedResourceAgent(ResourceAgent):
         )
 
     async def setup(self) -> None:
+        self.remote.publish_from_caller = publishes_from_any_thread(self.platform)
         await self.remote.connect(self.platform)
         await super().setup()
 

@@ -22,9 +22,13 @@ from modbot.agents import MessageTap, Platform
 from modbot.agents.clock import run_realtime
 from modbot.agents.tap import TapRecord
 from modbot.agents.yellow_pages import YellowPages
+from modbot.errors import ModbotError
 from modbot.mechatronic import names
-from modbot.mechatronic.leader import CoalitionLeader
+from modbot.mechatronic.leader import WORKSPACE_SAMPLES, CoalitionLeader
 from modbot.mechatronic.telemetry import RobotStatus
+from modbot.model import load
+from modbot.model.examples import EXAMPLES, example_path
+from modbot.model.summary import workspace_bounds
 from modbot.runtime.network import NetworkOptions, wait_for_signal
 from modbot.runtime.realtime import raise_io_weight
 
@@ -40,8 +44,21 @@ class LeaderHostOptions:
     base: str = "base-floor"
     effector: str = "suction-flat"
     controller: str = "ct"
-    telemetry_timeout_s: float = 0.5
+    telemetry_timeout_s: float = 1.0
     tap_file: Path | None = None
+
+
+def warm_up_model() -> None:
+    """Recognise the shipped example robots once, so that the model's compiled kernels
+    (numba caches, pinocchio models) are loaded before the first self-configuration rather
+    than during it — measured: 0.8 s of the first configuration on 2 busy cores, against
+    30–50 ms warm. Does nothing when the examples are not installed."""
+    try:
+        paths = [example_path(name) for name in EXAMPLES]
+    except ModbotError:
+        return
+    for path in paths:
+        workspace_bounds(load(path), WORKSPACE_SAMPLES)
 
 
 async def start_leader_host(options: LeaderHostOptions, platform: Platform) -> CoalitionLeader:
@@ -74,7 +91,9 @@ def describe_status(status: RobotStatus, *, with_model: bool) -> list[str]:
         took = status.configuration_ms
         lines.append(
             f"  configured as {status.geometry} {status.joint_types} robot, chain "
-            f"{' → '.join(chain)}" + (f", in {took:.1f} ms" if took is not None else "")
+            f"{' → '.join(chain)}"
+            + (f", in {took:.1f} ms" if took is not None else "")
+            + f" (status at {status.time:.6f})"
         )
         lines.append("  DH   theta (deg)   d (m)      a (m)      alpha (deg)  joint")
         for i, row in enumerate(status.dh, start=1):
@@ -135,6 +154,7 @@ async def serve_leader(options: LeaderHostOptions) -> int:
     await platform.start()
     printer = asyncio.create_task(_print_status_changes(platform, options.robot))
     try:
+        await asyncio.to_thread(warm_up_model)
         leader = await start_leader_host(options, platform)
         endpoints = ", ".join(options.network.listen) or "an ephemeral port"
         print(

@@ -18,6 +18,7 @@ import socket
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from modbot.agents import Platform
 from modbot.agents.auth import PlatformKey
 from modbot.agents.zenoh_transport import DEFAULT_PORT, ZenohTransport
 from modbot.runtime.errors import RuntimeSetupError
@@ -45,6 +46,15 @@ class NetworkOptions:
         key = PlatformKey(self.key) if self.key else PlatformKey.from_env()
         listen = self.listen or ("tcp/127.0.0.1:0",)
         return ZenohTransport(key=key, listen=listen, connect=self.connect)
+
+
+def publishes_from_any_thread(platform: Platform) -> bool:
+    """Whether ``platform``'s transport may publish from a thread other than its event loop.
+
+    Zenoh's publishers are thread-safe; the in-process transport hands samples straight to
+    asyncio objects of the subscribers, which only their event loop may touch.
+    """
+    return isinstance(platform.transport, ZenohTransport)
 
 
 def check_endpoint(endpoint: str) -> str:

@@ -17,7 +17,7 @@ from pathlib import Path
 from modbot.agents import Platform
 from modbot.agents.clock import run_realtime
 from modbot.mechatronic.names import check_name, world_presence_topic
-from modbot.runtime.network import NetworkOptions, wait_for_signal
+from modbot.runtime.network import NetworkOptions, publishes_from_any_thread, wait_for_signal
 from modbot.runtime.realtime import prepare_realtime_process
 from modbot.runtime.world_agent import WorldAgent, world_agent_name
 from modbot.runtime.world_server import WorldServer
@@ -78,7 +78,7 @@ async def serve_world(options: WorldOptions) -> int:
     presence: asyncio.Task[None] | None = None
     try:
         await platform.add_agent(WorldAgent(world_agent_name(robot_name), server))
-        await server.start(platform)
+        await server.start(platform, publish_from_loop_thread=publishes_from_any_thread(platform))
         presence = asyncio.create_task(_announce_presence(server, platform, robot_name))
         modules = ", ".join(server.modules)
         print(

@@ -8,9 +8,11 @@ Those are the two wires between a module's computer and its joint; the world age
 (`modbot.runtime.world_agent`) adds what only a simulation offers (the truth, pushes,
 pulling a module off).
 
-Threads: the loop thread steps the world; the platform's asyncio loop does all topic I/O.
+Threads: the loop thread steps the world; the platform's asyncio loop does the topic I/O.
 They meet under one lock (held for one step, ≈30 µs) and through a coalesced hand-off of the
-newest sample batch, so a busy event loop drops stale samples instead of queueing them.
+newest sample batch, so a busy event loop drops stale samples instead of queueing them. On
+a transport whose publish may be called from any thread (Zenoh's), ``start(...,
+publish_from_loop_thread=True)`` publishes each batch from the loop thread at once instead.
 
 Safety as the hardware would have it: each valve has a watchdog — a module whose commands
 stop for ``valve_timeout_s`` (its process died, its link broke) gets its valve centred, so a
@@ -34,7 +36,7 @@ from modbot.drivers.remote import RemoteDriverError, reading_to_json, valve_from
 from modbot.mechatronic.names import world_sensor_topic, world_valve_topic
 from modbot.mechatronic.periodic import PeriodicLoop
 from modbot.runtime.errors import RuntimeSetupError
-from modbot.world import SimulatedWorld, WorldConfigurationError
+from modbot.world import SensorReading, SimulatedWorld, WorldConfigurationError
 
 if TYPE_CHECKING:
     from modbot.agents.message import JSONValue
@@ -111,6 +113,7 @@ class WorldServer:
         )
         self._event_loop: asyncio.AbstractEventLoop | None = None
         self._platform: Platform | None = None
+        self._direct = False
         self._subscriptions: list[TopicSubscription] = []
         self._receivers: list[asyncio.Task[None]] = []
         self._epoch_offset = 0.0
@@ -124,10 +127,14 @@ class WorldServer:
         self.published = 0
 
     # -- lifecycle (event-loop side) --------------------------------------------------------
-    async def start(self, platform: Platform) -> None:
+    async def start(self, platform: Platform, *, publish_from_loop_thread: bool = False) -> None:
         """Listen to every module's valve topic and start stepping the world in real time."""
         self._platform = platform
         self._event_loop = asyncio.get_running_loop()
+        self._direct = publish_from_loop_thread
+        reading = self.world.read_sensors()
+        for wires in self.modules.values():  # declares each publisher from the event loop
+            platform.publish(wires.sensor_topic, self._sample(wires, reading, time.time()))
         for wires in self.modules.values():
             subscription = platform.subscribe(wires.valve_topic, maxsize=8)
             self._subscriptions.append(subscription)
@@ -200,21 +207,30 @@ class WorldServer:
             self.world.step(duration_s=periods * self.period_s)
             reading = self.world.read_sensors()
         stamp = deadline + self._epoch_offset
-        batch = []
-        for wires in self.modules.values():
-            if not wires.attached:
-                continue
-            j = wires.joint
-            wires.sequence += 1
-            sample = JointReading(
-                time=stamp,
-                position=float(reading.position[j]),
-                pressure_a=float(reading.pressure_a[j]),
-                pressure_b=float(reading.pressure_b[j]),
-                acceleration=float(reading.acceleration[j]),
-            )
-            batch.append((wires.sensor_topic, reading_to_json(sample, wires.sequence)))
-        self._hand_off(batch)
+        batch = [
+            (wires.sensor_topic, self._sample(wires, reading, stamp))
+            for wires in self.modules.values()
+            if wires.attached
+        ]
+        if self._direct and self._platform is not None:
+            for topic, sample in batch:
+                self._platform.publish(topic, sample)
+            self.published += 1
+        else:
+            self._hand_off(batch)
+
+    @staticmethod
+    def _sample(wires: _ModuleWires, reading: SensorReading, stamp: float) -> dict[str, JSONValue]:
+        j = wires.joint
+        wires.sequence += 1
+        sample = JointReading(
+            time=stamp,
+            position=float(reading.position[j]),
+            pressure_a=float(reading.pressure_a[j]),
+            pressure_b=float(reading.pressure_b[j]),
+            acceleration=float(reading.acceleration[j]),
+        )
+        return reading_to_json(sample, wires.sequence)
 
     def _hand_off(self, batch: list[tuple[str, dict[str, JSONValue]]]) -> None:
         loop = self._event_loop
