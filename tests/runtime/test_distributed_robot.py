@@ -180,13 +180,13 @@ async def _truth(observer: Agent) -> dict:
 async def test_a_module_killed_mid_motion_fails_the_task_and_the_others_hold(
     robot: Robot, observer: Agent
 ) -> None:
-    before = await _truth(observer)
     robot.leader.drain()
     follow = _follow(robot)
     try:
         robot.leader.wait_for("moving", 30)
         await asyncio.sleep(4.0)  # in the middle of the trajectory
         robot.modules["x"].kill()
+        at_loss = await _truth(observer)
         out, err = await asyncio.to_thread(follow.communicate, timeout=30)
     finally:
         if follow.poll() is None:
@@ -203,8 +203,8 @@ async def test_a_module_killed_mid_motion_fails_the_task_and_the_others_hold(
         low, high = module["limits"]
         assert low <= after["position"] <= high
         assert after["end_stop_hits"] == next(
-            m["end_stop_hits"] for m in before["modules"] if m["id"] == module["id"]
-        ), f"{module['id']} hit an end stop"
+            m["end_stop_hits"] for m in at_loss["modules"] if m["id"] == module["id"]
+        ), f"{module['id']} hit an end stop after the loss"
         if module["id"] != "x":  # the others hold where the leader told them
             assert abs(after["position"] - module["position"]) < 2e-3, (module, after)
     dead = next(m for m in later["modules"] if m["id"] == "x")

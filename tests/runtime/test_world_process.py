@@ -106,6 +106,7 @@ async def test_the_world_process_serves_sensors_at_1khz_and_obeys_the_valves(
         assert stats.latency_median_us < 3000 and stats.age_p99_us < 20000, stats
 
     # x's computer opens its valve and falls silent: the world's watchdog centres it.
+    await asyncio.sleep(0.01)  # the cache takes the samples that queued meanwhile
     drivers[1].set_valve(described[1]["valve_centre_v"] + 1.0)
     await asyncio.sleep(0.05)
     truth = await me.request(agent, "state", {})
@@ -117,6 +118,17 @@ async def test_the_world_process_serves_sensors_at_1khz_and_obeys_the_valves(
     silent = truth["modules"][1]
     assert silent["watchdog_tripped"] and truth["watchdog_trips"] >= 1
     assert silent["valve_v"] == pytest.approx(described[1]["valve_centre_v"])
+    # Cutting x's wires stops its samples; restoring them brings them back.
+    assert await me.request(agent, "cut", {"module_id": "x"})
+    await asyncio.sleep(0.1)
+    cut_at = drivers[1].statistics().received
+    await asyncio.sleep(0.3)
+    assert drivers[1].statistics().received == cut_at
+    assert drivers[0].statistics().received > cut_at  # z still streams
+    assert await me.request(agent, "restore", {"module_id": "x"})
+    await asyncio.sleep(0.3)
+    assert drivers[1].statistics().received > cut_at + 100
+
     for driver in drivers:
         await driver.close()
 
