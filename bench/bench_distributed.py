@@ -178,6 +178,7 @@ def run_distributed(reconfigurations: int) -> dict[str, Any]:
         first = _configuration_ms(leader, list(lines.values()))
         again = []
         for _ in range(reconfigurations):
+            leader.drain()
             modules["y"].terminate()
             leader.wait_for("y (lost)", 30)
             modules["y"] = _start_module(group, "y", endpoint)
