@@ -1,7 +1,8 @@
 """Where the example assemblies live, so the demo and the tests find them from anywhere.
 
-The examples are the repository's ``examples/*.toml``. They are found beside the source tree
-(editable installs, a checkout) or under the current directory.
+The examples ship inside the package (``modbot/examples``: assemblies and the case-study
+key points), so ``modbot demo`` works from any directory and from a plain ``pip install``;
+the repository's top-level ``examples/`` is a link to the same folder.
 """
 
 from __future__ import annotations
@@ -14,12 +15,10 @@ EXAMPLES = ("cartesian_3dof", "cylindrical_3dof", "scara_3dof", "arm_6dof")
 
 
 def examples_directory() -> Path:
-    candidates = [Path(__file__).resolve().parents[3] / "examples", Path.cwd() / "examples"]
-    for candidate in candidates:
-        if (candidate / f"{EXAMPLES[0]}.toml").is_file():
-            return candidate
-    searched = ", ".join(str(c) for c in candidates)
-    raise ModbotError(f"cannot find the example assemblies; looked in {searched}")
+    directory = Path(__file__).resolve().parent.parent / "examples"
+    if not (directory / f"{EXAMPLES[0]}.toml").is_file():
+        raise ModbotError(f"the example assemblies are missing from the installation: {directory}")
+    return directory
 
 
 def example_path(name: str) -> Path:
