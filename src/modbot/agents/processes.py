@@ -23,6 +23,7 @@ document fails at once with the path of the offending step.
 
 from __future__ import annotations
 
+import abc
 import asyncio
 from typing import TYPE_CHECKING, Any
 
@@ -44,9 +45,12 @@ _STEP_KEYS = {
 }
 
 
-class _Step:
+class _Step(abc.ABC):
+    """One node of a composite skill's body, compiled and validated when the skill is built."""
+
+    @abc.abstractmethod
     async def run(self, agent: Agent, scope: dict[str, Any]) -> Any:
-        raise NotImplementedError
+        """Run the step for ``agent`` with the variables in ``scope``; returns its value."""
 
 
 class _Call(_Step):
