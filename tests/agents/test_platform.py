@@ -62,6 +62,20 @@ def test_topics_stream_samples_without_mailboxes_and_slow_subscribers_drop_oldes
     assert pending == 11  # 9 more of m1, the one of m2, and the one after slow closed
 
 
+def test_a_listener_gets_each_sample_instead_of_the_queue() -> None:
+    async def body(platform: Platform, clock: SimulatedClock) -> tuple[list, int, int]:
+        stream = platform.subscribe("sensors/m1", maxsize=2)
+        heard: list = []
+        stream.listen(lambda topic, value: heard.append((topic, value["i"])))
+        for index in range(5):
+            platform.publish("sensors/m1", {"i": index})
+        return heard, stream.pending(), stream.dropped
+
+    heard, pending, dropped = simulate(body)
+    assert heard == [("sensors/m1", i) for i in range(5)]
+    assert pending == 0 and dropped == 0
+
+
 def test_topic_samples_must_be_json_and_names_well_formed() -> None:
     async def body(platform: Platform, clock: SimulatedClock) -> None:
         with pytest.raises(MessageError, match="telemetry/m1"):

@@ -5,6 +5,7 @@ import json
 import logging
 import os
 import signal
+import threading
 import time
 
 import pytest
@@ -89,6 +90,25 @@ async def test_protocols_and_topics_work_unchanged_across_zenoh_sessions() -> No
         samples = stream.take_all()
         assert samples[0] == ("telemetry/alpha/m1", {"tick": 0})
         assert [v["tick"] for _, v in samples] == list(range(20))
+    finally:
+        await beta.stop()
+        await alpha.stop()
+
+
+async def test_a_topic_listener_runs_on_a_zenoh_thread_without_the_event_loop() -> None:
+    alpha, beta = await _pair()
+    try:
+        stream = beta.subscribe("sensors/m1", maxsize=1)
+        loop_thread = threading.get_ident()
+        heard: list[tuple[int, int]] = []
+        stream.listen(lambda topic, value: heard.append((value["i"], threading.get_ident())))
+        await asyncio.sleep(0.2)
+        for index in range(20):
+            alpha.publish("sensors/m1", {"i": index})
+        await _until(lambda: len(heard) == 20)
+        assert [i for i, _ in heard] == list(range(20))
+        assert all(thread != loop_thread for _, thread in heard)
+        assert stream.pending() == 0
     finally:
         await beta.stop()
         await alpha.stop()

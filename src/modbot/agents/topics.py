@@ -5,6 +5,14 @@ transport, every matching `TopicSubscription` gets it in a bounded queue at once
 queue drops its oldest sample and counts it, so a slow subscriber never stalls the
 publisher and always sees the latest data. Topic names are ``/``-separated chunks; a
 subscription may use Zenoh's wildcards ``*`` (one chunk) and ``**`` (any number).
+
+A real-time consumer that only ever wants the newest sample (a 1 kHz sensor stream read by
+a control thread) gives the subscription a *listener* instead of reading its queue: each
+sample is then handed to ``listener(topic, value)`` as soon as it has arrived and been
+authenticated, on the transport's receiving thread where the transport has one (Zenoh's),
+and is not queued. Waking the event loop for each of 1,000 samples a second costs more
+than the sample is worth: a self-pipe write, an event-loop iteration and a task switch,
+all under the interpreter lock that the control thread needs.
 """
 
 from __future__ import annotations
@@ -37,12 +45,25 @@ class TopicSubscription:
         self._samples: deque[tuple[str, JSONValue]] = deque()
         self._waiter: asyncio.Future[None] | None = None
         self._on_close = on_close
+        self.listener: Callable[[str, JSONValue], None] | None = None
+
+    def listen(self, listener: Callable[[str, JSONValue], None]) -> None:
+        """Hand every sample from now on to ``listener(topic, value)`` instead of queueing it.
+
+        The listener may run on a transport thread: it must be quick, thread-safe and must
+        not touch asyncio objects (see the module docstring).
+        """
+        self.listener = listener
 
     def push(self, topic: str, value: JSONValue) -> None:
         """Queue a sample (called by the transport, never blocks)."""
         if self.closed:
             return
         self.received += 1
+        listener = self.listener
+        if listener is not None:
+            listener(topic, value)
+            return
         if len(self._samples) >= self.maxsize:
             self._samples.popleft()
             self.dropped += 1

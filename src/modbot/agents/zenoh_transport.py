@@ -15,7 +15,9 @@ counts as a leave once a liveliness query confirms no such token is left, so a r
 cannot fake a leave by declaring and dropping a token of the same name.
 
 Zenoh callbacks run on Zenoh's threads; they only check the tag, copy the bytes and hand
-them to the event loop with ``call_soon_threadsafe`` — a slow agent never stalls Zenoh.
+them to the event loop with ``call_soon_threadsafe`` — a slow agent never stalls Zenoh. A
+topic subscription with a listener (`TopicSubscription.listen`) gets its samples on the
+callback thread instead, without that hop.
 (Running them directly on Zenoh's network thread, ``indirect=False``, saved no latency
 here and cut pipelined throughput by a third: the network thread then queues for the GIL.)
 
@@ -279,7 +281,10 @@ class ZenohTransport(Transport):
             except ValueError:
                 self.counters["topic_rejected"] += 1
                 return
-            self._call_in_loop(subscription.push, key[len(prefix) :], value)
+            if subscription.listener is not None:  # a real-time reader: no event-loop hop
+                subscription.push(key[len(prefix) :], value)
+            else:
+                self._call_in_loop(subscription.push, key[len(prefix) :], value)
 
         self._topic_subscribers[id(subscription)] = session.declare_subscriber(
             prefix + pattern, on_sample

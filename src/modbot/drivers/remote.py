@@ -7,11 +7,15 @@ the module's resource agent and control loop run unchanged — on the in-process
 as well as over Zenoh.
 
 The control loop calls the driver from its own real-time thread, while topics are served
-by the platform's asyncio loop; the two meet only through a reference swap and a coalesced
-``call_soon_threadsafe``, so the 1 kHz loop never blocks on I/O:
+by the transport's threads and the platform's asyncio loop; they meet only through a
+reference swap and a coalesced ``call_soon_threadsafe``, so the 1 kHz loop never blocks on
+I/O:
 
 * every sensor sample that arrives replaces the cached one (a slow loop skips samples, it
-  never queues them); `read_sensors` returns the cache at once;
+  never queues them); `read_sensors` returns the cache at once. The samples are parsed by
+  the subscription's listener, on the transport's receiving thread (Zenoh's), not on the
+  event loop: waking the event loop 1,000 times a second per module cost more CPU than the
+  control law, under the interpreter lock the control thread waits for;
 * `set_valve` stores the command and, unless a send is already pending, asks the event loop
   to publish it — a burst of commands while the loop is busy becomes one message carrying
   the newest value. With ``publish_from_caller=True`` (for transports whose publish may be
@@ -47,6 +51,7 @@ if TYPE_CHECKING:
 
 _READING_FIELDS = ("time", "position", "pressure_a", "pressure_b", "acceleration")
 _AGE_WINDOW = 65_536
+_FIRST_SAMPLE_POLL_S = 0.005
 
 
 class RemoteDriverError(ModbotError):
@@ -105,8 +110,8 @@ class RemoteDriverStatistics:
     the read before (no new one arrived within a loop period); ``commands``: valve commands
     published (after coalescing); ``stale_holds``: commands replaced by the valve centre
     because the newest sample was older than ``hold_after_s``. ``latency`` is arrival time −
-    sample time: what the transport and the two event loops add, without the phase between
-    the two periodic loops.
+    sample time: what the transport and its threads add, without the phase between the two
+    periodic loops.
     """
 
     received: int
@@ -182,8 +187,6 @@ class RemoteDriver:
         self._platform: Platform | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._subscription: TopicSubscription | None = None
-        self._receiver: asyncio.Task[None] | None = None
-        self._first_sample = asyncio.Event()
         # (reading, sequence, monotonic arrival) — replaced as one reference, read lock-free
         self._latest: tuple[JointReading, int, float] | None = None
         self._command: float | None = None
@@ -211,55 +214,45 @@ class RemoteDriver:
             return
         self._platform = platform
         self._loop = asyncio.get_running_loop()
-        self._first_sample = asyncio.Event()
-        self._subscription = platform.subscribe(self.sensor_topic, maxsize=8)
-        self._receiver = self._loop.create_task(self._receive(self._subscription))
-        try:
-            await asyncio.wait_for(self._first_sample.wait(), first_sample_timeout_s)
-            # The first command (valve centred) comes from the event loop, so that the
-            # transport's publisher exists before any other thread publishes.
-            self._publish(self.valve_centre_v)
-        except TimeoutError:
-            await self.close()
-            raise RemoteDriverError(
-                f"remote driver: no sample on {self.sensor_topic!r} within "
-                f"{first_sample_timeout_s:g} s; is the world process running with the same "
-                "robot name and platform key?"
-            ) from None
+        self._subscription = platform.subscribe(self.sensor_topic, maxsize=1)
+        self._subscription.listen(self._on_sample)
+        deadline = time.monotonic() + first_sample_timeout_s
+        while self._latest is None:
+            if time.monotonic() > deadline:
+                await self.close()
+                raise RemoteDriverError(
+                    f"remote driver: no sample on {self.sensor_topic!r} within "
+                    f"{first_sample_timeout_s:g} s; is the world process running with the "
+                    "same robot name and platform key?"
+                )
+            await asyncio.sleep(_FIRST_SAMPLE_POLL_S)
+        # The first command (valve centred) comes from the event loop, so that the
+        # transport's publisher exists before any other thread publishes.
+        self._publish(self.valve_centre_v)
 
     async def close(self) -> None:
         """Stop receiving (the cache keeps its last sample, which soon turns stale)."""
         subscription, self._subscription = self._subscription, None
         if subscription is not None:
             subscription.close()
-        receiver, self._receiver = self._receiver, None
-        if receiver is not None:
-            receiver.cancel()
-            await asyncio.gather(receiver, return_exceptions=True)
         self._loop = None
 
-    async def _receive(self, subscription: TopicSubscription) -> None:
-        while True:
-            sample = await subscription.get()
-            if sample is None:
-                return
-            newest = subscription.take_all()
-            _, value = newest[-1] if newest else sample
-            try:
-                reading, sequence = reading_from_json(value, self.sensor_topic)
-            except RemoteDriverError:
-                self._malformed += 1
-                continue
-            previous = self._latest
-            if previous is not None and sequence > previous[1] + 1:
-                self._gaps += sequence - previous[1] - 1 - len(newest)
-            self._latencies_ns[self._parsed % _AGE_WINDOW] = time.time_ns() - round(
-                reading.time * 1e9
-            )
-            self._parsed += 1
-            self._received += 1 + len(newest)
-            self._latest = (reading, sequence, time.monotonic())
-            self._first_sample.set()
+    def _on_sample(self, topic: str, value: JSONValue) -> None:
+        """One sensor sample, on the transport's receiving thread: parse it, swap it in."""
+        self._received += 1
+        try:
+            reading, sequence = reading_from_json(value, self.sensor_topic)
+        except RemoteDriverError:
+            self._malformed += 1
+            return
+        previous = self._latest
+        if previous is not None and sequence > previous[1] + 1:
+            self._gaps += sequence - previous[1] - 1
+        self._latencies_ns[self._parsed % _AGE_WINDOW] = time.time_ns() - round(
+            reading.time * 1e9
+        )
+        self._parsed += 1
+        self._latest = (reading, sequence, time.monotonic())
 
     def _flush_command(self) -> None:
         with self._send_lock:

@@ -8,10 +8,12 @@ Those are the two wires between a module's computer and its joint; the world age
 (`modbot.runtime.world_agent`) adds what only a simulation offers (the truth, pushes,
 pulling a module off).
 
-Threads: the loop thread steps the world; the platform's asyncio loop does the topic I/O.
-They meet under one lock (held for one step, ≈30 µs) and through a coalesced hand-off of the
-newest sample batch, so a busy event loop drops stale samples instead of queueing them. On
-a transport whose publish may be called from any thread (Zenoh's), ``start(...,
+Threads: the loop thread steps the world; valve commands are applied by the valve
+subscriptions' listeners, on the transport's receiving thread (Zenoh's) — not on the event
+loop, which 3,000 commands a second would wake as often. They meet under one lock (held
+for one step, ≈30 µs). Samples go out through a coalesced hand-off of the newest batch to
+the event loop, so a busy event loop drops stale samples instead of queueing them; on a
+transport whose publish may be called from any thread (Zenoh's), ``start(...,
 publish_from_loop_thread=True)`` publishes each batch from the loop thread at once instead.
 
 Safety as the hardware would have it: each valve has a watchdog — a module whose commands
@@ -23,6 +25,7 @@ command. Watchdog trips are counted.
 from __future__ import annotations
 
 import asyncio
+import functools
 import logging
 import threading
 import time
@@ -115,7 +118,6 @@ class WorldServer:
         self._platform: Platform | None = None
         self._direct = False
         self._subscriptions: list[TopicSubscription] = []
-        self._receivers: list[asyncio.Task[None]] = []
         self._epoch_offset = 0.0
         self._last_deadline: float | None = None
         self._batch: tuple[int, list[tuple[str, dict[str, JSONValue]]]] = (0, [])
@@ -136,11 +138,9 @@ class WorldServer:
         for wires in self.modules.values():  # declares each publisher from the event loop
             platform.publish(wires.sensor_topic, self._sample(wires, reading, time.time()))
         for wires in self.modules.values():
-            subscription = platform.subscribe(wires.valve_topic, maxsize=8)
+            subscription = platform.subscribe(wires.valve_topic, maxsize=1)
+            subscription.listen(functools.partial(self._on_valve, wires))
             self._subscriptions.append(subscription)
-            self._receivers.append(
-                self._event_loop.create_task(self._receive_valve(wires, subscription))
-            )
         self._epoch_offset = time.time() - time.monotonic()
         self._loop.start()
 
@@ -153,29 +153,25 @@ class WorldServer:
                 self.world.set_valve(wires.joint, float(self._centres[wires.joint]))
         for subscription in self._subscriptions:
             subscription.close()
-        for receiver in self._receivers:
-            receiver.cancel()
-        await asyncio.gather(*self._receivers, return_exceptions=True)
         self._subscriptions.clear()
-        self._receivers.clear()
 
     @property
     def running(self) -> bool:
         return self._loop.running
 
-    async def _receive_valve(self, wires: _ModuleWires, subscription: TopicSubscription) -> None:
-        async for _, value in subscription:
-            try:
-                volts = valve_from_json(value, wires.valve_topic)
-                with self._lock:
-                    if wires.attached:
-                        self.world.set_valve(wires.joint, volts)
-                        wires.last_command = time.monotonic()
-                        wires.commands += 1
-            except (RemoteDriverError, WorldConfigurationError) as error:
-                wires.rejected.append(str(error))
-                del wires.rejected[:-10]
-                _log.warning("world %s: %s", self.robot_name, error)
+    def _on_valve(self, wires: _ModuleWires, topic: str, value: JSONValue) -> None:
+        """One valve command, on the transport's receiving thread: apply it at once."""
+        try:
+            volts = valve_from_json(value, wires.valve_topic)
+            with self._lock:
+                if wires.attached:
+                    self.world.set_valve(wires.joint, volts)
+                    wires.last_command = time.monotonic()
+                    wires.commands += 1
+        except (RemoteDriverError, WorldConfigurationError) as error:
+            wires.rejected.append(str(error))
+            del wires.rejected[:-10]
+            _log.warning("world %s: %s", self.robot_name, error)
 
     # -- the real-time step (loop thread) ---------------------------------------------------
     def _tick(self, deadline: float) -> None:
