@@ -191,7 +191,11 @@ def test_the_websocket_streams_a_snapshot_then_columnar_telemetry(client: TestCl
                 frames.append(frame)
         seen = {module_id for f in frames for module_id in f["modules"]}
         assert seen == set(CHAIN)
-        columns = frames[-1]["modules"][CHAIN[0]]
+        # A frame carries the modules that had samples since the previous one, so take the
+        # latest frame that has the first module rather than assuming the last one does.
+        columns = next(f for f in reversed(frames) if CHAIN[0] in f["modules"])["modules"][
+            CHAIN[0]
+        ]
         assert {"t", "reference", "position", "error"} <= set(columns)
         assert "pressure_a" not in columns  # pneumatics only on demand
         assert columns["state"] in ("holding", "following", "stopped")
