@@ -15,7 +15,12 @@ import os
 import time
 from typing import Any
 
-DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
+from modbot.cli.observer import (
+    add_observer_arguments,
+    connect_endpoints,
+    observer_key,
+    observer_transport,
+)
 
 
 def register(subparsers: Any) -> None:
@@ -25,19 +30,7 @@ def register(subparsers: Any) -> None:
         description="Join the platform's Zenoh network, ask every platform to describe "
         "itself and list its agents, their skills and the yellow-pages areas.",
     )
-    parser.add_argument(
-        "--connect",
-        action="append",
-        metavar="ENDPOINT",
-        help=f"Zenoh endpoint of a platform or router (default {DEFAULT_CONNECT})",
-    )
-    parser.add_argument(
-        "--key-file", help="file holding the platform key (default: $MODBOT_PLATFORM_KEY)"
-    )
-    parser.add_argument("--namespace", default="modbot", help="Zenoh key prefix (default modbot)")
-    parser.add_argument(
-        "--scout", action="store_true", help="also find peers by multicast scouting (LAN only)"
-    )
+    add_observer_arguments(parser)
     parser.add_argument(
         "--wait", type=float, default=1.0, help="seconds to wait for platforms (default 1)"
     )
@@ -46,22 +39,20 @@ def register(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from modbot.agents import PlatformKey, run_realtime
+    from modbot.agents import run_realtime
 
-    key = PlatformKey.from_file(args.key_file) if args.key_file else PlatformKey.from_env()
+    key = observer_key(args)
     report = run_realtime(lambda clock: _survey(args, key))
     print(json.dumps(report, indent=2) if args.json else _as_text(report))
     return 0
 
 
 async def _survey(args: argparse.Namespace, key: Any) -> dict[str, Any]:
-    from modbot.agents import Agent, Platform, ProtocolError, ZenohTransport
+    from modbot.agents import Agent, Platform, ProtocolError
     from modbot.errors import ModbotError
 
-    connect = args.connect or [DEFAULT_CONNECT]
-    transport = ZenohTransport(
-        key=key, listen=[], connect=connect, scout=args.scout, namespace=args.namespace
-    )
+    connect = connect_endpoints(args)
+    transport = observer_transport(args, key)
     platform = Platform(f"cli-{os.getpid()}", transport)
     await platform.start()
     try:

@@ -12,7 +12,7 @@ import argparse
 import os
 from typing import Any
 
-DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
+from modbot.cli.observer import add_observer_arguments, observer_key, observer_transport
 
 
 def register(subparsers: Any) -> None:
@@ -26,19 +26,7 @@ def register(subparsers: Any) -> None:
     )
     parser.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
     parser.add_argument("--port", type=int, default=8765, help="port to bind (default 8765)")
-    parser.add_argument(
-        "--connect",
-        action="append",
-        metavar="ENDPOINT",
-        help=f"Zenoh endpoint of a platform or router (default {DEFAULT_CONNECT})",
-    )
-    parser.add_argument(
-        "--key-file", help="file holding the platform key (default: $MODBOT_PLATFORM_KEY)"
-    )
-    parser.add_argument("--namespace", default="modbot", help="Zenoh key prefix (default modbot)")
-    parser.add_argument(
-        "--scout", action="store_true", help="also find peers by multicast scouting (LAN only)"
-    )
+    add_observer_arguments(parser)
     parser.add_argument("--robot", default=DEFAULT_ROBOT, help="robot to show (default robot1)")
     parser.add_argument(
         "--base", default="base-floor", help="catalogue type of the robot's base, as the leader's"
@@ -50,27 +38,21 @@ def register(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from modbot.agents import PlatformKey, run_realtime
+    from modbot.agents import run_realtime
 
-    key = PlatformKey.from_file(args.key_file) if args.key_file else PlatformKey.from_env()
+    key = observer_key(args)
     run_realtime(lambda clock: _serve(args, key))
     return 0
 
 
 async def _serve(args: argparse.Namespace, key: Any) -> None:
-    from modbot.agents import Platform, ZenohTransport
+    from modbot.agents import Platform
     from modbot.mechatronic.names import check_name
     from modbot.ui import DashboardServer, RobotRecogniser
     from modbot.ui.zenoh_sniffer import ZenohSniffer
 
     robot = check_name(args.robot, "robot")
-    transport = ZenohTransport(
-        key=key,
-        listen=[],
-        connect=args.connect or [DEFAULT_CONNECT],
-        scout=args.scout,
-        namespace=args.namespace,
-    )
+    transport = observer_transport(args, key)
     platform = Platform(f"dashboard-{os.getpid()}", transport)
     await platform.start()
     server = DashboardServer(
