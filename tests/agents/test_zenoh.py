@@ -95,6 +95,38 @@ async def test_protocols_and_topics_work_unchanged_across_zenoh_sessions() -> No
         await alpha.stop()
 
 
+async def test_bursts_of_messages_arrive_complete_in_order_and_batched() -> None:
+    """The first message of a loop iteration goes express, the rest are batched: order holds."""
+    alpha, beta = await _pair()
+    try:
+        sink = await alpha.add_agent(Agent("sink@alpha"))
+        source = await beta.add_agent(Agent("source@beta"))
+        await _until(lambda: "sink@alpha" in beta.transport.remote_agents)  # type: ignore[attr-defined]
+        bursts, size = 40, 50
+        for burst in range(bursts):
+            for index in range(size):
+                source.send(
+                    AclMessage(
+                        Performative.INFORM,
+                        source.aid,
+                        (sink.aid,),
+                        {"n": burst * size + index},
+                    )
+                )
+            await asyncio.sleep(0)  # next loop iteration: its first message is express again
+        got: list[int] = []
+        for _ in range(bursts * size):
+            message = await sink.receive(timeout=5)
+            assert message is not None, f"only {len(got)} of {bursts * size} messages arrived"
+            got.append(message.content["n"])  # type: ignore[index,call-overload]
+        assert got == list(range(bursts * size))
+        stats = alpha.transport.stats()
+        assert stats["loop_wakeups"] < stats["received"] / 2, stats
+    finally:
+        await beta.stop()
+        await alpha.stop()
+
+
 async def test_a_topic_listener_runs_on_a_zenoh_thread_without_the_event_loop() -> None:
     alpha, beta = await _pair()
     try:

@@ -15,11 +15,19 @@ counts as a leave once a liveliness query confirms no such token is left, so a r
 cannot fake a leave by declaring and dropping a token of the same name.
 
 Zenoh callbacks run on Zenoh's threads; they only check the tag, copy the bytes and hand
-them to the event loop with ``call_soon_threadsafe`` — a slow agent never stalls Zenoh. A
-topic subscription with a listener (`TopicSubscription.listen`) gets its samples on the
-callback thread instead, without that hop.
+them to the event loop through a `LoopHandoff` — a slow agent never stalls Zenoh, and a
+burst of messages costs one loop wake-up, not one each. A topic subscription with a
+listener (`TopicSubscription.listen`) gets its samples on the callback thread instead,
+without that hop.
 (Running them directly on Zenoh's network thread, ``indirect=False``, saved no latency
 here and cut pipelined throughput by a third: the network thread then queues for the GIL.)
+
+Each agent's inbox key has two publishers. The first ACL message sent in an event-loop
+iteration goes *express* (flushed at once: a lone request or reply pays no batching
+delay); the others sent in the same iteration — a burst — are batched, so Zenoh packs them
+into few TCP writes. All-express capped pipelined requests at about 7,000/s on 2 cores;
+all-batched added ~25 µs to a lone message; this mix gets both (both publishers share one
+priority queue, so order is kept — a test checks it).
 
 Configuration is built in code (`zenoh_config`): peer or client mode, ``tcp/127.0.0.1``
 endpoints, multicast scouting **off** unless ``scout=True`` (for LANs; Zenoh's stock
@@ -42,6 +50,7 @@ import zenoh
 from modbot.agents.aid import AgentId
 from modbot.agents.auth import PlatformKey
 from modbot.agents.errors import InvalidAgentId, PlatformError
+from modbot.agents.handoff import LoopHandoff
 from modbot.agents.message import AclMessage, JSONValue
 from modbot.agents.topics import TopicSubscription, check_topic
 from modbot.agents.transport import Transport
@@ -116,8 +125,11 @@ class ZenohTransport(Transport):
         )
         self.session: zenoh.Session | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
+        self._handoff: LoopHandoff | None = None
         self._inboxes: dict[str, tuple[Any, Any]] = {}
-        self._publishers: dict[str, Any] = {}
+        self._acl_publishers: dict[str, tuple[zenoh.Publisher, zenoh.Publisher]] = {}
+        self._topic_publishers: dict[str, Any] = {}
+        self._burst = False
         self._topic_subscribers: dict[int, Any] = {}
         self._presence: Any = None
         self.remote_agents: set[str] = set()
@@ -142,6 +154,7 @@ class ZenohTransport(Transport):
     async def open(self, platform: Platform) -> None:
         self.platform = platform
         self._loop = asyncio.get_running_loop()
+        self._handoff = LoopHandoff(self._loop)
         try:
             self.session = await asyncio.to_thread(zenoh.open, self._config)
         except zenoh.ZError as error:
@@ -156,15 +169,14 @@ class ZenohTransport(Transport):
             return
         self.session = None
         self._inboxes.clear()
-        self._publishers.clear()
+        self._acl_publishers.clear()
+        self._topic_publishers.clear()
         await asyncio.to_thread(session.close)
 
     def _call_in_loop(self, function: Callable[..., Any], *args: Any) -> None:
-        loop = self._loop
-        if loop is None or loop.is_closed():
-            return
-        with contextlib.suppress(RuntimeError):  # the loop closed since the check
-            loop.call_soon_threadsafe(function, *args)
+        handoff = self._handoff
+        if handoff is not None:
+            handoff.call(function, *args)
 
     # -- agents -----------------------------------------------------------------------------
     def attach(self, agent: AgentId) -> None:
@@ -208,17 +220,32 @@ class ZenohTransport(Transport):
             payload = encode_message(message, check=False)
             self._last = (message, payload)
         key = self._acl_key(receiver.name)
-        publisher = self._publishers.get(key)
-        if publisher is None:
-            if len(self._publishers) >= _MAX_PUBLISHERS:
-                self._publishers.pop(next(iter(self._publishers))).undeclare()
-            publisher = session.declare_publisher(
-                key, congestion_control=zenoh.CongestionControl.BLOCK, express=True
+        publishers = self._acl_publishers.get(key)
+        if publishers is None:
+            if len(self._acl_publishers) >= _MAX_PUBLISHERS:
+                for publisher in self._acl_publishers.pop(next(iter(self._acl_publishers))):
+                    publisher.undeclare()
+            express, batched = (
+                session.declare_publisher(
+                    key, congestion_control=zenoh.CongestionControl.BLOCK, express=flag
+                )
+                for flag in (True, False)
             )
-            self._publishers[key] = publisher
+            publishers = self._acl_publishers[key] = (express, batched)
+        if self._burst:  # the rest are batched (see the module docstring)
+            publisher = publishers[1]
+        else:  # the first message of this loop iteration leaves at once (express)
+            publisher = publishers[0]
+            self._burst = True
+            loop = self._loop
+            assert loop is not None  # set by open(), like the session
+            loop.call_soon(self._end_burst)
         publisher.put(payload, attachment=self._signed(key, payload))
         self.counters["sent"] += 1
         return True
+
+    def _end_burst(self) -> None:
+        self._burst = False
 
     # -- presence ---------------------------------------------------------------------------
     def _on_presence(self, sample: zenoh.Sample) -> None:
@@ -256,13 +283,13 @@ class ZenohTransport(Transport):
         session = self._require_session()
         key = f"{self.namespace}/topic/{topic}"
         payload = pydantic_core.to_json(value)
-        publisher = self._publishers.get(key)
+        publisher = self._topic_publishers.get(key)
         if publisher is None:
             check_topic(topic)
             publisher = session.declare_publisher(
                 key, congestion_control=zenoh.CongestionControl.DROP, express=True
             )
-            self._publishers[key] = publisher
+            self._topic_publishers[key] = publisher
         publisher.put(payload, attachment=self._signed(key, payload))
 
     def subscribe(self, pattern: str, *, maxsize: int = 256) -> TopicSubscription:
@@ -302,4 +329,5 @@ class ZenohTransport(Transport):
         return self.session
 
     def stats(self) -> dict[str, int]:
-        return dict(self.counters)
+        wakeups = self._handoff.wakeups if self._handoff is not None else 0
+        return {**self.counters, "loop_wakeups": wakeups}
