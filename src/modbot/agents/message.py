@@ -57,7 +57,34 @@ def check_json_content(value: JSONValue, where: str = "content") -> None:
     Zenoh. Exact types are required (a numpy float is refused even though it subclasses
     float) because the wire must not depend on which library produced a number.
     """
-    _check(value, where, 0)
+    if not _is_json(value, 0):  # the fast walk builds no paths; the slow one names the culprit
+        _check(value, where, 0)
+
+
+_SCALARS = frozenset((str, int, bool, type(None)))
+
+
+def _is_json(value: JSONValue, depth: int) -> bool:
+    kind = type(value)
+    if kind in _SCALARS:
+        return True
+    if kind is float:
+        return math.isfinite(value)
+    if depth >= _MAX_DEPTH:
+        return False
+    if kind is dict:
+        for key, item in value.items():
+            if type(key) is not str:
+                return False
+            if type(item) not in _SCALARS and not _is_json(item, depth + 1):
+                return False
+        return True
+    if kind is list or kind is tuple:
+        for item in value:
+            if type(item) not in _SCALARS and not _is_json(item, depth + 1):
+                return False
+        return True
+    return False
 
 
 def _check(value: JSONValue, where: str, depth: int) -> None:
