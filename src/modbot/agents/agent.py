@@ -322,7 +322,7 @@ class Agent:
 
     def send(self, message: AclMessage) -> None:
         """Send ``message`` (its sender must be this agent); never blocks."""
-        if message.sender != self.aid:
+        if message.sender is not self.aid and message.sender != self.aid:
             raise MessageError(
                 f"agent {self.name}: cannot send a message whose sender is {message.sender}"
             )

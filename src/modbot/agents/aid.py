@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import re
 from dataclasses import dataclass
 
@@ -52,4 +53,12 @@ class AgentId:
 
 def as_agent_id(value: AgentId | str) -> AgentId:
     """Accept an `AgentId` or its name, so callers can write plain strings."""
-    return value if isinstance(value, AgentId) else AgentId(value)
+    if isinstance(value, AgentId):
+        return value
+    return _agent_id_of(value) if type(value) is str else AgentId(value)
+
+
+@functools.lru_cache(maxsize=4096)
+def _agent_id_of(name: str) -> AgentId:
+    """Ids of the names used lately: each is validated once, not on every call."""
+    return AgentId(name)

@@ -11,12 +11,11 @@ sender can still be read, `MalformedMessage` carries it so the platform can answ
 
 from __future__ import annotations
 
-import functools
 from typing import Any
 
 import pydantic_core
 
-from modbot.agents.aid import AgentId
+from modbot.agents.aid import AgentId, as_agent_id
 from modbot.agents.errors import InvalidAgentId, MessageError
 from modbot.agents.message import AclMessage, Performative, check_json_content
 
@@ -143,8 +142,8 @@ def _from_wire(wire: dict[str, Any]) -> AclMessage:
         raise MessageError("reply-to: expected a list of agent names")
     return AclMessage(
         act,
-        _agent_id(sender),
-        tuple(_agent_id(r) for r in receivers),
+        as_agent_id(sender),
+        tuple(as_agent_id(r) for r in receivers),
         wire.get("content"),
         language=wire.get("language"),
         ontology=wire.get("ontology"),
@@ -153,14 +152,8 @@ def _from_wire(wire: dict[str, Any]) -> AclMessage:
         reply_with=wire.get("reply-with"),
         in_reply_to=wire.get("in-reply-to"),
         reply_by=float(reply_by) if reply_by is not None else None,
-        reply_to=tuple(_agent_id(r) for r in reply_to),
+        reply_to=tuple(as_agent_id(r) for r in reply_to),
     )
-
-
-@functools.lru_cache(maxsize=4096)
-def _agent_id(name: str) -> AgentId:
-    """Validated ids of the names seen lately (each is checked once, not per message)."""
-    return AgentId(name)
 
 
 def _malformed(raw: dict[str, Any], reason: str) -> MalformedMessage:
