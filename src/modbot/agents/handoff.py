@@ -16,7 +16,6 @@ under the interpreter lock.
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import logging
 from collections import deque
 from collections.abc import Callable
@@ -31,14 +30,13 @@ DRAIN_BATCH = 256
 class LoopHandoff:
     """Like ``loop.call_soon_threadsafe``, but one wake-up serves every queued call."""
 
-    __slots__ = ("_calls", "_loop", "_pending", "calls", "wakeups")
+    __slots__ = ("_calls", "_loop", "_pending", "wakeups")
 
     def __init__(self, loop: asyncio.AbstractEventLoop) -> None:
         self._loop = loop
         self._calls: deque[tuple[Callable[..., None], tuple[Any, ...]]] = deque()
         self._pending = False
-        #: Calls handed over, and loop wake-ups they took (their ratio measures batching).
-        self.calls = 0
+        #: Loop wake-ups taken so far (calls per wake-up measures the batching).
         self.wakeups = 0
 
     def call(self, function: Callable[..., None], *args: Any) -> None:
@@ -46,18 +44,18 @@ class LoopHandoff:
 
         Dropped once the loop has closed (the process is shutting down).
         """
+        loop = self._loop
+        if loop.is_closed():
+            return
         self._calls.append((function, args))
-        self.calls += 1
         if self._pending:
             return
         self._pending = True
-        loop = self._loop
-        if loop.is_closed():
-            self._calls.clear()
-            return
         self.wakeups += 1
-        with contextlib.suppress(RuntimeError):  # the loop closed since the check
+        try:
             loop.call_soon_threadsafe(self._drain)
+        except RuntimeError:  # the loop closed since the check: nothing will drain
+            self._calls.clear()
 
     def _drain(self) -> None:
         # Clear the flag before taking calls: a call() racing with this drain either sees
