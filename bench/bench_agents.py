@@ -11,6 +11,9 @@ Figures, each measured in this run:
   the sample to its event loop with ``call_soon_threadsafe`` and answers from there, the
   least any asyncio agent platform on Zenoh pays (the goal ≤ 1.5× raw is judged against
   get→queryable, Zenoh's own request/reply, whose 1.5× is the issue's ≈0.35 ms);
+* the same Zenoh figures with each process's threads kept on a core of its own (where
+  there are two): on a virtual machine, waking a thread on another core is much of a
+  round trip;
 * a Contract Net round with 10 participants in the other process;
 * a yellow-pages search among 1,000 registered agents (direct index call and full request);
 * how long a dead agent stays in the yellow pages after its process is killed or frozen
@@ -27,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import json
 import os
 import signal
@@ -345,12 +349,27 @@ async def over_zenoh(port: int, count: int, rounds: int) -> dict[str, Any]:
         await platform.stop()
 
 
-def zenoh_section(count: int, rounds: int) -> dict[str, Any]:
+def pin_process(pid: int, cpus: set[int]) -> None:
+    """Keep every thread of process ``pid`` on ``cpus`` (threads it starts later inherit it)."""
+    for task in os.listdir(f"/proc/{pid}/task"):
+        with contextlib.suppress(ProcessLookupError):  # a thread that just ended
+            os.sched_setaffinity(int(task), cpus)
+
+
+def zenoh_section(count: int, rounds: int, *, pinned: bool = False) -> dict[str, Any]:
+    """The Zenoh figures; ``pinned`` keeps each process's threads on a core of its own."""
     port = free_port()
     server = start_server(port)
+    everywhere = os.sched_getaffinity(0)
+    if pinned:
+        first, second = sorted(everywhere)[:2]
+        pin_process(server.pid, {second})
+        pin_process(os.getpid(), {first})
     try:
         measured = run_realtime(lambda clock: over_zenoh(port, count, rounds))
     finally:
+        if pinned:
+            pin_process(os.getpid(), everywhere)
         assert server.stdin is not None
         server.stdin.close()
         server.wait(10)
@@ -564,6 +583,8 @@ def run(quick: bool) -> dict[str, Any]:
     report: dict[str, Any] = {"quick": quick, "load_average_at_start": os.getloadavg()[0]}
     report["in_process"] = run_realtime(lambda clock: in_process(count))
     report["zenoh"] = zenoh_section(zenoh_count, rounds)
+    if len(os.sched_getaffinity(0)) >= 2:
+        report["zenoh_pinned"] = zenoh_section(zenoh_count // 2, rounds // 2, pinned=True)
     report["yellow_pages"] = run_realtime(
         lambda clock: yellow_pages_search(1000, 1000 if quick else 5000)
     )
