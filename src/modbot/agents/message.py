@@ -57,63 +57,54 @@ def check_json_content(value: JSONValue, where: str = "content") -> None:
     Zenoh. Exact types are required (a numpy float is refused even though it subclasses
     float) because the wire must not depend on which library produced a number.
     """
-    if not _is_json(value, 0):  # the fast walk builds no paths; the slow one names the culprit
-        _check(value, where, 0)
+    problem = _problem(value, 0)
+    if problem is not None:
+        path, reason = problem
+        raise MessageError(f"{where}{''.join(reversed(path))}: {reason}")
 
 
 _SCALARS = frozenset((str, int, bool, type(None)))
 
+#: Where in the content the first non-JSON value sits (innermost step first), and why.
+_Problem = tuple[list[str], str]
 
-def _is_json(value: JSONValue, depth: int) -> bool:
+
+def _problem(value: JSONValue, depth: int) -> _Problem | None:
+    """The first non-JSON value under ``value``, or None.
+
+    The path is built only on the way back from a failure, so valid content — every message
+    sent — costs no string formatting.
+    """
     kind = type(value)
     if kind in _SCALARS:
-        return True
+        return None
     if kind is float:
-        return math.isfinite(value)
+        if math.isfinite(value):
+            return None
+        return [], f"{value!r} is not JSON (JSON has no NaN or Infinity)"
     if depth >= _MAX_DEPTH:
-        return False
+        return [], f"nested deeper than {_MAX_DEPTH} levels"
     if kind is dict:
         for key, item in value.items():
             if type(key) is not str:
-                return False
-            if type(item) not in _SCALARS and not _is_json(item, depth + 1):
-                return False
-        return True
-    if kind is list or kind is tuple:
-        for item in value:
-            if type(item) not in _SCALARS and not _is_json(item, depth + 1):
-                return False
-        return True
-    return False
-
-
-def _check(value: JSONValue, where: str, depth: int) -> None:
-    kind = type(value)
-    if kind is str or kind is int or kind is bool or value is None:
-        return
-    if kind is float:
-        if not math.isfinite(value):
-            raise MessageError(f"{where}: {value!r} is not JSON (JSON has no NaN or Infinity)")
-        return
-    if depth >= _MAX_DEPTH:
-        raise MessageError(f"{where}: nested deeper than {_MAX_DEPTH} levels")
-    if kind is dict:
-        for key, item in value.items():
-            if type(key) is not str:
-                raise MessageError(f"{where}: key {key!r} is not a string (JSON keys are)")
-            _check(item, f"{where}.{key}", depth + 1)
-        return
+                return [], f"key {key!r} is not a string (JSON keys are)"
+            if type(item) not in _SCALARS and (problem := _problem(item, depth + 1)):
+                problem[0].append(f".{key}")
+                return problem
+        return None
     if kind is list or kind is tuple:
         for index, item in enumerate(value):
-            _check(item, f"{where}[{index}]", depth + 1)
-        return
+            if type(item) not in _SCALARS and (problem := _problem(item, depth + 1)):
+                problem[0].append(f"[{index}]")
+                return problem
+        return None
     hint = (
         " (convert numpy values with .tolist() / float())"
         if kind.__module__.startswith("numpy")
         else ""
     )
-    raise MessageError(
-        f"{where}: a {kind.__module__}.{kind.__qualname__} is not JSON-serializable; expected "
+    return [], (
+        f"a {kind.__module__}.{kind.__qualname__} is not JSON-serializable; expected "
         f"dict, list, str, int, float, bool or None{hint}"
     )
 
