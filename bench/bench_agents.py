@@ -530,13 +530,13 @@ def tickers(modules: int, seconds: float) -> dict[str, float]:
     async def main(clock: SimulatedClock) -> int:
         platform = Platform("sim")
         await platform.start()
-        behaviours = []
-        for index in range(modules):
+        behaviours = [Tick(0.001) for _ in range(modules)]
+        for index, behaviour in enumerate(behaviours):
             agent = await platform.add_agent(Agent(f"module{index}"))
-            behaviours.append(agent.add_behaviour(Tick(0.001)))
+            agent.add_behaviour(behaviour)
         await clock.sleep(seconds + 1e-9)
         await platform.stop()
-        return sum(b.ticks for b in behaviours)  # type: ignore[attr-defined]
+        return sum(b.ticks for b in behaviours)
 
     started = time.process_time()
     ticks = run_simulated(main)

@@ -137,9 +137,10 @@ class Process:
         self.popen = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                       text=True, env=env)
         assert self.popen.stdout is not None
+        self._stdout = self.popen.stdout
         self.lines: list[str] = []
         self._selector = selectors.DefaultSelector()
-        self._selector.register(self.popen.stdout, selectors.EVENT_READ)
+        self._selector.register(self._stdout, selectors.EVENT_READ)
 
     def wait_for(self, text: str, limit: float = START_LIMIT) -> str:
         deadline = time.monotonic() + limit
@@ -150,8 +151,8 @@ class Process:
             if self.popen.poll() is not None:
                 break
             if self._selector.select(0.1):
-                self.lines.append(self.popen.stdout.readline())  # type: ignore[union-attr]
-        raise RuntimeError(f"{self.popen.args}: no {text!r} in {''.join(self.lines)!r}")
+                self.lines.append(self._stdout.readline())
+        raise RuntimeError(f"{self.popen.args!r}: no {text!r} in {''.join(self.lines)!r}")
 
     def stop(self) -> str:
         if self.popen.poll() is None:
@@ -161,7 +162,7 @@ class Process:
             except subprocess.TimeoutExpired:
                 self.popen.kill()
                 self.popen.wait(5)
-        rest = self.popen.stdout.read() if self.popen.stdout else ""
+        rest = self._stdout.read()
         self._selector.close()
         return "".join(self.lines) + rest
 

@@ -24,7 +24,7 @@ import asyncio
 import itertools
 import logging
 from collections import deque
-from collections.abc import Callable, Coroutine
+from collections.abc import Callable, Coroutine, Sequence
 from typing import TYPE_CHECKING, Any, ClassVar
 
 from modbot.agents import contract_net as _contract_net
@@ -424,7 +424,7 @@ class Agent:
         action: str,
         args: dict[str, JSONValue] | None = None,
         *,
-        participants: list[AgentId | str] | None = None,
+        participants: Sequence[AgentId | str] | None = None,
         deadline: float = 0.5,
         evaluate: Evaluate | None = None,
         timeout: float = 5.0,

@@ -15,7 +15,7 @@ forgets it, so a vanished initiator never blocks an exclusive skill for good.
 from __future__ import annotations
 
 import asyncio
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -68,7 +68,7 @@ async def contract_net(
     action: str,
     args: dict[str, JSONValue] | None = None,
     *,
-    participants: list[AgentId | str] | None = None,
+    participants: Sequence[AgentId | str] | None = None,
     deadline: float = 0.5,
     evaluate: Evaluate | None = None,
     timeout: float = 5.0,
