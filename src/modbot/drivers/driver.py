@@ -27,6 +27,16 @@ class JointReading:
     pressure_b: float
     acceleration: float
 
+    def as_json(self) -> dict[str, float]:
+        """The sample as a JSON object of plain floats (numpy scalars converted)."""
+        return {
+            "time": float(self.time),
+            "position": float(self.position),
+            "pressure_a": float(self.pressure_a),
+            "pressure_b": float(self.pressure_b),
+            "acceleration": float(self.acceleration),
+        }
+
 
 @runtime_checkable
 class Driver(Protocol):

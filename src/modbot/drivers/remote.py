@@ -60,14 +60,7 @@ class RemoteDriverError(ModbotError):
 
 def reading_to_json(reading: JointReading, sequence: int) -> dict[str, JSONValue]:
     """The wire form of one sample (``time`` in seconds on the shared wall clock)."""
-    return {
-        "time": float(reading.time),
-        "position": float(reading.position),
-        "pressure_a": float(reading.pressure_a),
-        "pressure_b": float(reading.pressure_b),
-        "acceleration": float(reading.acceleration),
-        "seq": sequence,
-    }
+    return {**reading.as_json(), "seq": sequence}
 
 
 def reading_from_json(value: Any, where: str) -> tuple[JointReading, int]:

@@ -115,14 +115,7 @@ class ResourceAgent(Agent):
     # -- atomic skills ------------------------------------------------------------------------
     @native_skill(doc="The latest sample of the module's sensors (SI units, gauge Pa)")
     def read_sensors(self) -> dict[str, JSONValue]:
-        reading = self.hardware.read_sensors()
-        return {
-            "time": float(reading.time),
-            "position": float(reading.position),
-            "pressure_a": float(reading.pressure_a),
-            "pressure_b": float(reading.pressure_b),
-            "acceleration": float(reading.acceleration),
-        }
+        return self.hardware.read_sensors().as_json()
 
     @native_skill(doc="Command the proportional valve, volts (refused while stopped)")
     def set_valve(self, volts: float) -> float:
