@@ -16,6 +16,8 @@ import json
 from pathlib import Path
 from typing import Any
 
+from modbot.cli.report import print_joint_errors
+
 
 def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
@@ -100,13 +102,7 @@ def _print(report: dict[str, Any]) -> None:
         f"{report['controller']} control, {report['duration_s']:.4g} s, world mismatch "
         f"payload {mismatch['payload_kg']:g} kg, friction ×{mismatch['friction_scale']:g}"
     )
-    print("joint  module  RMS (mm)  max (mm)  final (mm)  peak valve (V)  end-stop hits")
-    for j in report["joints"]:
-        print(
-            f"{j['joint'] + 1:>5}  {j['module_id']:>6}  {j['rms_error_m'] * 1e3:8.3f}  "
-            f"{j['max_error_m'] * 1e3:8.3f}  {j['final_error_m'] * 1e3:10.3f}  "
-            f"{j.get('peak_valve_offset_v', 0.0):14.2f}  {j['end_stop_hits']:13d}"
-        )
+    print_joint_errors(report["joints"])
     telemetry = report.get("telemetry")
     if telemetry:
         print(f"wrote {telemetry['path']} ({telemetry['rows']} samples)")

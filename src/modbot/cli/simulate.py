@@ -17,6 +17,8 @@ import math
 from pathlib import Path
 from typing import Any
 
+from modbot.cli.report import print_joint_errors
+
 DEFAULT_PAYLOAD_KG = 0.5
 DEFAULT_FRICTION_SCALE = 1.2
 
@@ -196,12 +198,6 @@ def _print(report: dict[str, Any], as_json: bool, refused: bool) -> None:
         f"{report['duration_s']:.4g} s (+{report['settle_s']:g} s settling); world mismatch: "
         f"payload {mismatch['payload_kg']:g} kg, friction ×{mismatch['friction_scale']:g}"
     )
-    print("joint  module  RMS (mm)  max (mm)  final (mm)  peak valve (V)  end-stop hits")
-    for j in report["joints"]:
-        print(
-            f"{j['joint'] + 1:>5}  {j['module_id']:>6}  {j['rms_error_m'] * 1e3:8.3f}  "
-            f"{j['max_error_m'] * 1e3:8.3f}  {j['final_error_m'] * 1e3:10.3f}  "
-            f"{j['peak_valve_offset_v']:14.2f}  {j['end_stop_hits']:13d}"
-        )
+    print_joint_errors(report["joints"])
     for path in report.get("plots", []):
         print(f"wrote {path}")
