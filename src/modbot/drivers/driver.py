@@ -11,6 +11,25 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
+from modbot.errors import ModbotError
+
+
+class DriverFault(ModbotError):
+    """The joint's hardware cannot be trusted any more; the valve is already in its safe state.
+
+    A driver raises it from `read_sensors` or `set_valve` only after it has centred the valve
+    (or knows the device's own watchdog does), so whoever catches it — the module's
+    supervision — decides about the task, never about the valve's first reaction. ``code`` is
+    a short stable name for programs and telemetry (``"crc"``, ``"timeout"``,
+    ``"out_of_range"``, ``"stale"``, ``"device_missing"`` …); ``reason`` is the sentence
+    for a person, naming the device.
+    """
+
+    def __init__(self, code: str, reason: str) -> None:
+        super().__init__(f"{code}: {reason}")
+        self.code = code
+        self.reason = reason
+
 
 @dataclass(frozen=True)
 class JointReading:
