@@ -4,7 +4,7 @@ Real drivers (CAN position sensor, SPI converters) are out of scope for now; the
 implement the same protocol.
 """
 
-from modbot.drivers.driver import Driver, DriverFault, JointReading
+from modbot.drivers.driver import Driver, DriverFault, JointReading, SensorGap
 from modbot.drivers.sim import SimDriver
 
-__all__ = ["Driver", "DriverFault", "JointReading", "SimDriver"]
+__all__ = ["Driver", "DriverFault", "JointReading", "SensorGap", "SimDriver"]

@@ -31,6 +31,20 @@ class DriverFault(ModbotError):
         self.reason = reason
 
 
+class SensorGap(ModbotError):
+    """No fresh sample for longer than the driver tolerates; the valve is already centred.
+
+    Unlike a `DriverFault` a gap is expected to end (a loaded computer, a lost frame or two):
+    the control loop holds the joint while `read_sensors` raises it and resumes from the
+    measured position once samples come back. ``age_s`` is how old the newest sample is.
+    """
+
+    def __init__(self, age_s: float, reason: str) -> None:
+        super().__init__(f"sensor gap of {age_s * 1e3:.0f} ms: {reason}")
+        self.age_s = age_s
+        self.reason = reason
+
+
 @dataclass(frozen=True)
 class JointReading:
     """One sample of one module's sensors, as the converters deliver it.
