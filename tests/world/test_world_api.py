@@ -10,7 +10,13 @@ def test_world_and_driver_names_are_pinned() -> None:
         "SimulatedWorld",
         "WorldConfigurationError",
     ]
-    assert sorted(modbot.drivers.__all__) == ["Driver", "JointReading", "SimDriver"]
+    assert sorted(modbot.drivers.__all__) == [
+        "Driver",
+        "DriverFault",
+        "JointReading",
+        "SensorGap",
+        "SimDriver",
+    ]
     for module in (modbot.world, modbot.drivers):
         for name in module.__all__:
             assert hasattr(module, name), name
