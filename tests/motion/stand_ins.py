@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from modbot.model import load_catalogue
 from modbot.model.actuator import (
     ActuatorSpec,
     FrictionSpec,
@@ -42,6 +43,8 @@ def dgpil32(**changes: object) -> ActuatorSpec:
         ),
         "friction": FrictionSpec(static=40.0, coulomb=30.0, viscous=60.0, stribeck_velocity=0.01),
         "sensors": SensorSpec(position_resolution=1e-5),
+        # supervision limits do not enter the physics: the shipped ones
+        "supervision": load_catalogue().modules["linear-dgpil-32-300"].actuator.supervision,
     }
     fields.update(changes)
     return ActuatorSpec.model_validate(fields)

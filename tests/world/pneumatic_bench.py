@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from modbot.model import load_catalogue
 from modbot.model.actuator import ActuatorSpec, FrictionSpec, SensorSpec, ValveSpec, bore_area
 from modbot.world import kernel as col
 from modbot.world.kernel import ATMOSPHERE, advance, centred_equilibrium_pressure, mobility_matrix
@@ -39,6 +40,8 @@ def dgpil32(**changes: object) -> ActuatorSpec:
         ),
         "friction": FrictionSpec(static=40.0, coulomb=25.0, viscous=60.0, stribeck_velocity=0.01),
         "sensors": SensorSpec(position_resolution=1e-5),
+        # supervision limits do not enter the physics: the shipped ones
+        "supervision": load_catalogue().modules["linear-dgpil-32-300"].actuator.supervision,
     }
     values.update(changes)
     return ActuatorSpec.model_validate(values)

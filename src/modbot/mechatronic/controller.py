@@ -9,7 +9,7 @@ Behaviours of the seed (§5.3, R-CTL-2), all from the one loop:
 
 Skills: ``follow`` {trajectory: JointTrajectory JSON, start_time: platform time},
 ``hold`` {position?, force_ff?}, ``set_gains`` {gains}, ``set_controller`` {kind, gains?,
-inertia?}, ``stop`` and ``status``. Every one of them only builds a new immutable
+inertia?}, ``set_supervision`` {limits}, ``reset``, ``stop`` and ``status``. Every one of them only builds a new immutable
 `LoopCommand` and swaps it in; the loop takes it up at its next tick (see `module_loop`).
 Bad input — gains out of range, a trajectory for another module or one that leaves this
 module's travel, a start time already past — is refused with the reason.
@@ -17,6 +17,11 @@ module's travel, a start time already past — is refused with the reason.
 The module reaches its sensors and valve only through its resource agent's driver (same
 platform, direct call). The loop is run by an injected `LoopRunner`: lock-step simulated
 time or a real-time thread, the same tick code either way.
+
+Supervision (`modbot.mechatronic.supervision`) starts with the limits of the module type's
+catalogue entry. A latched fault is the module's registered state: ``status`` reports it
+with its reason and stop, the telemetry carries it, ``follow`` and ``hold`` are refused
+while it lasts, and only ``reset`` clears it (the joint then holds where it is).
 """
 
 from __future__ import annotations
@@ -24,6 +29,8 @@ from __future__ import annotations
 import math
 import threading
 from typing import Any
+
+from pydantic import ValidationError
 
 from modbot.agents import Agent, native_skill
 from modbot.agents.message import JSONValue
@@ -33,8 +40,10 @@ from modbot.mechatronic.module_loop import LoopCommand, ModuleLoop
 from modbot.mechatronic.resource import ResourceAgent
 from modbot.mechatronic.runners import LoopRunner
 from modbot.mechatronic.skills import CheckedSkill
+from modbot.mechatronic.supervision import Supervisor, Travel
 from modbot.mechatronic.telemetry import TelemetrySample
 from modbot.model import ModuleType
+from modbot.model.actuator import SupervisionSpec
 from modbot.motion import (
     CONTROLLER_KINDS,
     JointController,
@@ -168,6 +177,7 @@ class ModuleController(Agent):
             ("hold", self._hold, self._check_hold),
             ("set_gains", self._set_gains, self._check_gains),
             ("set_controller", self._set_controller, self._check_controller),
+            ("set_supervision", self._set_supervision, self._check_supervision),
         ):
             name, function, check = skill
             self.add_skill(CheckedSkill(name, function, check, doc=function.__doc__ or ""))
@@ -195,9 +205,19 @@ class ModuleController(Agent):
         command = command.next(**self._own_move(position, self.zero_position, now=self.clock.now()))
         self._event_thread = threading.get_ident()
         period = self.runner.period_s
+        actuator = module_type.actuator
+        travel = Travel(
+            low=self.low,
+            high=self.high,
+            cushioning_length=actuator.cushioning_length,
+            resolution=actuator.sensors.position_resolution,
+            valve_centre_v=actuator.valve.command_centre_v,
+            joint=module_type.joint,
+        )
         self.loop = ModuleLoop(
             resource.hardware,
             command,
+            Supervisor(actuator.supervision, travel, period),
             robot=self.robot,
             module_id=self.module_id,
             period_s=period,
@@ -255,6 +275,19 @@ class ModuleController(Agent):
             "task_id": "initiative",
         }
 
+    def _refuse_if_faulted(self, what: str) -> None:
+        fault = None if self.loop is None else self.loop.fault
+        if fault is not None:
+            raise ModuleError(
+                f"module {self.module_id!r} is faulted ({fault.code}: {fault.reason}); "
+                f"{what} is refused until reset"
+            )
+
+    def _limits(self) -> SupervisionSpec:
+        command = self._command()
+        assert self.loop is not None
+        return command.supervision or self.loop.supervisor.limits
+
     def _check_inside(self, position: float, what: str) -> None:
         if not (self.low - _TRAVEL_TOLERANCE <= position <= self.high + _TRAVEL_TOLERANCE):
             raise ModuleError(
@@ -277,6 +310,7 @@ class ModuleController(Agent):
 
     # -- skills -----------------------------------------------------------------------------
     def _check_follow(self, args: dict[str, JSONValue]) -> None:
+        self._refuse_if_faulted("follow")
         trajectory = JointTrajectory.from_dict(args["trajectory"])
         if trajectory.module_id != self.module_id:
             raise ModuleError(
@@ -314,6 +348,7 @@ class ModuleController(Agent):
         return {"start_time": command.start_time, "end_time": command.end_time}
 
     def _check_hold(self, args: dict[str, JSONValue]) -> None:
+        self._refuse_if_faulted("hold")
         position = args.get("position")
         if position is not None:
             if isinstance(position, bool) or not isinstance(position, int | float):
@@ -394,6 +429,46 @@ class ModuleController(Agent):
         self._swap(controller=controller, gains=None)
         return {"controller": kind, "gains": controller.gains.as_dict(), "inertia": self.inertia}
 
+    def _check_supervision(self, args: dict[str, JSONValue]) -> None:
+        limits = args["limits"]
+        if not isinstance(limits, dict):
+            raise ModuleError(f"module {self.module_id!r}: limits must be an object")
+        self._updated_limits(limits)
+
+    def _updated_limits(self, changes: dict[str, Any]) -> SupervisionSpec:
+        current = self._limits()
+        try:
+            return SupervisionSpec.model_validate({**current.model_dump(), **changes})
+        except ValidationError as error:
+            problems = "; ".join(
+                f"{'.'.join(str(p) for p in e['loc'])}: {e['msg']}" for e in error.errors()
+            )
+            raise ModuleError(
+                f"module {self.module_id!r}: bad supervision limits: {problems}"
+            ) from None
+
+    def _set_supervision(self, limits: dict[str, Any]) -> dict[str, JSONValue]:
+        """Change some or all supervision limits (applied at the next tick)."""
+        new = self._updated_limits(limits)
+        self._swap(supervision=new)
+        return {"supervision": new.model_dump()}
+
+    @native_skill(doc="Clear a latched supervision fault; the joint then holds where it is")
+    def reset(self) -> dict[str, JSONValue]:
+        assert self.loop is not None and self.resource is not None
+        fault = self.loop.fault
+        snapshot = self.loop.snapshot
+        position = (
+            snapshot.position
+            if snapshot is not None
+            else self.resource.hardware.read_sensors().position
+        )
+        target = min(max(position, self.low), self.high)
+        command = self._command()
+        self._swap(mode="hold", trajectory=None, hold=JointReference(target),
+                   reset=command.reset + 1)
+        return {"cleared": None if fault is None else fault.as_dict(), "holding": target}
+
     @native_skill(doc="Centre the valve and stop controlling (until hold or follow)")
     def stop(self) -> bool:
         self._swap(mode="stopped", trajectory=None)
@@ -422,6 +497,8 @@ class ModuleController(Agent):
             "task_id": command.task_id,
             "end_time": command.end_time,
             "tracking": None if tracking is None else tracking.as_dict(),
+            "fault": None if self.loop.fault is None else self.loop.fault.as_dict(),
+            "supervision": self._limits().model_dump(),
             "loop": {
                 **self.runner.statistics().as_dict(),
                 "period_s": self.runner.period_s,

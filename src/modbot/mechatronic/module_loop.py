@@ -10,6 +10,16 @@ The agents on asyncio never touch the loop's state: they build a new immutable
 `LoopCommand` and swap it in with one attribute assignment (atomic in Python), and the loop
 picks it up at its next tick — a new controller is started from the current position
 there, new gains are applied there. So a controller is only ever stepped by one thread.
+
+Supervision (`modbot.mechatronic.supervision`) is stepped in the same tick, after the
+controller and before the valve is commanded, so a fault acts on the tick that found it:
+a ``centre`` stop centres the valve and stops stepping the controller, a ``hold`` stop keeps
+control and holds the position where the fault was seen. A `DriverFault` from the driver is
+latched as a ``centre`` fault with the driver's code and reason. A `SensorGap` is not a
+fault: the joint is held (valve centred) while the sensors are silent, the gap is
+telemetered, and control resumes from the measured position — holding there, for a
+trajectory followed through a gap is no longer the one planned (its tracking says so).
+Faults latch until a command carrying a new ``reset`` number is taken up.
 """
 
 from __future__ import annotations
@@ -19,8 +29,11 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Literal
 
+from modbot.drivers import DriverFault, JointReading, SensorGap
 from modbot.mechatronic.hardware import GuardedDriver
+from modbot.mechatronic.supervision import Fault, Supervisor
 from modbot.mechatronic.telemetry import LoopState, TelemetrySample
+from modbot.model.actuator import SupervisionSpec
 from modbot.motion import Gains, JointController, JointMeasurement, JointReference, JointTrajectory
 
 Mode = Literal["hold", "follow", "stopped"]
@@ -41,6 +54,8 @@ class LoopCommand:
     start_time: float = 0.0
     gains: Gains | None = None
     task_id: str = ""
+    supervision: SupervisionSpec | None = None
+    reset: int = 0
     serial: int = 0
 
     def next(self, **changes: object) -> LoopCommand:
@@ -60,7 +75,11 @@ class Tracking:
     """Position − reference of one trajectory, as the module measured it (m or rad).
 
     RMS and max are taken over the trajectory's window; ``final_error_m`` is the latest
-    error, so read after the settling time it is the error the joint settled to.
+    error, so read after the settling time it is the error the joint settled to. After the
+    trajectory's end the joint is in its target window when both |position − target| and
+    |speed| are inside the supervision's target windows; ``in_window_since`` is the time it
+    last entered it (None: not in it now). ``interruption`` names a sensor gap or a fault
+    that cut the trajectory short ("" when none).
     """
 
     rms_error_m: float
@@ -68,14 +87,22 @@ class Tracking:
     final_error_m: float
     samples: int
     task_id: str
+    residual_m: float = 0.0
+    residual_speed: float = 0.0
+    in_window_since: float | None = None
+    interruption: str = ""
 
-    def as_dict(self) -> dict[str, float | int | str]:
+    def as_dict(self) -> dict[str, float | int | str | None]:
         return {
             "rms_error_m": self.rms_error_m,
             "max_error_m": self.max_error_m,
             "final_error_m": self.final_error_m,
             "samples": self.samples,
             "task_id": self.task_id,
+            "residual_m": self.residual_m,
+            "residual_speed": self.residual_speed,
+            "in_window_since": self.in_window_since,
+            "interruption": self.interruption,
         }
 
 
@@ -94,16 +121,18 @@ class LoopSnapshot:
 class ModuleLoop:
     """The 1 kHz cycle of one module's joint, through its resource agent's guarded driver.
 
-    While the module is stopped (its command says so, or its resource agent latched the
-    stop) the controller is not stepped, so nothing winds up; it restarts from the measured
-    position when control resumes. ``publish(sample)`` is called every ``telemetry_every``
-    ticks from the loop's thread (the owner hops to its event loop if that is another one).
+    While the module is stopped (its command says so, its resource agent latched the stop,
+    or supervision latched a ``centre`` fault) the controller is not stepped, so nothing
+    winds up; it restarts from the measured position when control resumes.
+    ``publish(sample)`` is called every ``telemetry_every`` ticks from the loop's thread
+    (the owner hops to its event loop if that is another one).
     """
 
     def __init__(
         self,
         driver: GuardedDriver,
         command: LoopCommand,
+        supervisor: Supervisor,
         *,
         robot: str,
         module_id: str,
@@ -113,6 +142,7 @@ class ModuleLoop:
     ) -> None:
         self.driver = driver
         self._command = command
+        self.supervisor = supervisor
         self.robot = robot
         self.module_id = module_id
         self.period_s = period_s
@@ -120,6 +150,8 @@ class ModuleLoop:
         self._publish = publish
         self._controller = command.controller
         self._applied_gains: Gains | None = command.gains
+        self._applied_limits: SupervisionSpec | None = command.supervision
+        self._reset = command.reset
         self._serial = command.serial
         self._started = False
         self._was_stopped = False
@@ -129,6 +161,12 @@ class ModuleLoop:
         self._samples = 0
         self._tracked: JointTrajectory | None = None
         self._task_id = ""
+        self._in_window_since: float | None = None
+        self._interruption = ""
+        #: Where a hold stop or the end of a sensor gap holds the joint, until a new command.
+        self._override: JointReference | None = None
+        self._reading: JointReading | None = None
+        self._gap: SensorGap | None = None
         self.snapshot: LoopSnapshot | None = None
         self.tracking: Tracking | None = None
 
@@ -146,54 +184,178 @@ class ModuleLoop:
         """The controller the loop is stepping now."""
         return self._controller
 
+    @property
+    def fault(self) -> Fault | None:
+        """The latched supervision fault (None while supervision is ok)."""
+        return self.supervisor.fault
+
     # -- the cycle --------------------------------------------------------------------------
     def tick(self, t: float) -> None:
         command = self._command
-        reading = self.driver.read_sensors()
+        try:
+            reading = self.driver.read_sensors()
+        except SensorGap as gap:
+            self._through_gap(t, command, gap)
+            return
+        except DriverFault as error:
+            self._driver_fault(t, error)
+            if self._reading is None:
+                return
+            reading = self._reading
+        else:
+            if self._gap is not None:
+                self._end_gap(command, reading.position)
+        self._reading = reading
         if command.serial != self._serial or not self._started:
             self._take_up(command, reading.position)
         controller = self._controller
-        stopped = command.mode == "stopped" or self.driver.stopped
+        supervisor = self.supervisor
+        centred = supervisor.fault is not None and supervisor.fault.stop == "centre"
+        stopped = command.mode == "stopped" or self.driver.stopped or centred
+        centre_v = controller.model.actuator.valve.command_centre_v
         if stopped:
-            self.driver.stop()
+            self._stop_valve()
             reference = JointReference(reading.position)
-            volts = controller.model.actuator.valve.command_centre_v
-            state: LoopState = "stopped"
+            volts = centre_v
+            supervisor.observe(
+                t, position=reading.position, sample_time=reading.time,
+                reference=reading.position, velocity=0.0, valve_v=centre_v, controlling=False,
+            )
         else:
             if self._was_stopped:
                 controller.reset(reading.position)
-            reference = self._reference(command, t)
+            reference = self._override or self._reference(command, t)
             measurement = JointMeasurement(
                 reading.position, reading.pressure_a, reading.pressure_b, reading.acceleration
             )
             volts = controller.step(reference, measurement, self.period_s)
-            self.driver.set_valve(volts)
-            following = command.mode == "follow" and t <= command.end_time + 1e-9
-            state = "following" if following else "holding"
+            found = supervisor.observe(
+                t, position=reading.position, sample_time=reading.time,
+                reference=reference.position, velocity=controller.estimator.velocity,
+                valve_v=volts, controlling=True,
+            )
+            if found is not None:
+                self._on_fault(found, reading.position)
+            if supervisor.fault is not None and supervisor.fault.stop == "centre":
+                self._stop_valve()
+                volts = centre_v
+            else:
+                self._set_valve(t, volts)
             self._track(command, t, reading.position - reference.position)
         self._was_stopped = stopped
-        velocity = controller.estimator.velocity
+        self._report(t, command, reading, reference, volts)
+
+    def _state(self, command: LoopCommand, t: float, stopped: bool) -> LoopState:
+        if self.supervisor.fault is not None:
+            return "faulted"
+        if stopped:
+            return "stopped"
+        following = (
+            command.mode == "follow" and self._override is None and t <= command.end_time + 1e-9
+        )
+        return "following" if following else "holding"
+
+    def _report(
+        self,
+        t: float,
+        command: LoopCommand,
+        reading: JointReading,
+        reference: JointReference,
+        volts: float,
+    ) -> None:
+        stopped = command.mode == "stopped" or self.driver.stopped
+        state = self._state(command, t, stopped)
+        velocity = self._controller.estimator.velocity
         self.snapshot = LoopSnapshot(
             t, reading.position, velocity, reference.position, volts, state
         )
+        self._emit(t, reading, reference.position, velocity, volts, state, 0.0)
+
+    def _emit(
+        self,
+        t: float,
+        reading: JointReading,
+        reference: float,
+        velocity: float,
+        volts: float,
+        state: LoopState,
+        gap_s: float,
+    ) -> None:
         self._ticks += 1
-        if self._publish is not None and self._ticks % self.telemetry_every == 0:
-            self._publish(
-                TelemetrySample(
-                    robot=self.robot,
-                    module_id=self.module_id,
-                    t=t,
-                    reference=reference.position,
-                    position=reading.position,
-                    error=reading.position - reference.position,
-                    velocity_estimate=velocity,
-                    pressure_a=reading.pressure_a,
-                    pressure_b=reading.pressure_b,
-                    valve_v=volts,
-                    controller=controller.kind,
-                    state=state,
-                )
+        if self._publish is None or self._ticks % self.telemetry_every != 0:
+            return
+        fault = self.supervisor.fault
+        self._publish(
+            TelemetrySample(
+                robot=self.robot,
+                module_id=self.module_id,
+                t=t,
+                reference=reference,
+                position=reading.position,
+                error=reading.position - reference,
+                velocity_estimate=velocity,
+                pressure_a=reading.pressure_a,
+                pressure_b=reading.pressure_b,
+                valve_v=volts,
+                controller=self._controller.kind,
+                state=state,
+                fault="" if fault is None else fault.code,
+                fault_reason="" if fault is None else fault.reason,
+                stop="" if fault is None else fault.stop,
+                gap_s=gap_s,
             )
+        )
+
+    # -- faults, gaps and the valve ---------------------------------------------------------
+    def _on_fault(self, fault: Fault, position: float) -> None:
+        if fault.stop == "hold" and self._override is None:
+            self._override = JointReference(position)
+        if self._tracking_now() and not self._interruption:
+            self._interruption = f"fault {fault.code}: {fault.reason}"
+
+    def _driver_fault(self, t: float, error: DriverFault) -> None:
+        """The driver gave up (its valve is already safe): latch it as a centre fault."""
+        found = self.supervisor.latch(Fault(error.code, error.reason, "centre", t))
+        self._on_fault(found, 0.0)
+        self._stop_valve()
+
+    def _set_valve(self, t: float, volts: float) -> None:
+        try:
+            self.driver.set_valve(volts)
+        except DriverFault as error:
+            self._driver_fault(t, error)
+
+    def _stop_valve(self) -> None:
+        try:
+            self.driver.stop()
+        except DriverFault as error:  # the driver centred what it could; the fault is latched
+            if self.supervisor.fault is None:
+                self.supervisor.latch(Fault(error.code, error.reason, "centre", 0.0))
+
+    def _through_gap(self, t: float, command: LoopCommand, gap: SensorGap) -> None:
+        """No fresh sample: hold the joint (the driver centred the valve), keep telemetering."""
+        if self._gap is None and self._tracking_now() and not self._interruption:
+            self._interruption = f"sensor gap: {gap}"
+        self._gap = gap
+        self._was_stopped = True
+        self.supervisor.idle(t)
+        reading = self._reading
+        if reading is None:
+            self._ticks += 1
+            return
+        centre_v = self._controller.model.actuator.valve.command_centre_v
+        self.snapshot = LoopSnapshot(t, reading.position, 0.0, reading.position, centre_v, "gap")
+        self._emit(t, reading, reading.position, 0.0, centre_v, "gap", gap.age_s)
+
+    def _end_gap(self, command: LoopCommand, position: float) -> None:
+        """Samples are back: control resumes from the measured position, holding it."""
+        self._gap = None
+        if command.mode == "follow" and self._override is None:
+            self._override = JointReference(position)
+
+    def _tracking_now(self) -> bool:
+        command = self._command
+        return command.mode == "follow" and self._tracked is command.trajectory
 
     def _take_up(self, command: LoopCommand, position: float) -> None:
         if command.controller is not self._controller or not self._started:
@@ -202,6 +364,14 @@ class ModuleLoop:
         if command.gains is not None and command.gains is not self._applied_gains:
             self._controller.set_gains(command.gains)
             self._applied_gains = command.gains
+        if command.supervision is not None and command.supervision is not self._applied_limits:
+            self.supervisor.set_limits(command.supervision)
+            self._applied_limits = command.supervision
+        if command.reset != self._reset:
+            self.supervisor.reset()
+            self._reset = command.reset
+            self._was_stopped = True
+        self._override = None
         self._serial = command.serial
         self._started = True
 
@@ -220,16 +390,31 @@ class ModuleLoop:
             self._sum_square = 0.0
             self._max_error = 0.0
             self._samples = 0
-        if trajectory is not None and command.start_time - 1e-9 <= t <= command.end_time + 1e-9:
+            self._in_window_since = None
+            self._interruption = ""
+        if self._tracked is None:
+            return
+        following = trajectory is not None and self._override is None
+        if following and command.start_time - 1e-9 <= t <= command.end_time + 1e-9:
             self._sum_square += error * error
             self._max_error = max(self._max_error, abs(error))
             self._samples += 1
-        if self._tracked is not None:
-            samples = self._samples
-            self.tracking = Tracking(
-                rms_error_m=math.sqrt(self._sum_square / samples) if samples else 0.0,
-                max_error_m=self._max_error,
-                final_error_m=abs(error),
-                samples=samples,
-                task_id=self._task_id,
-            )
+        velocity = self._controller.estimator.velocity
+        limits = self.supervisor.limits
+        inside = abs(error) <= limits.target_window and abs(velocity) <= limits.target_speed_window
+        if not (inside and t >= command.end_time - 1e-9):
+            self._in_window_since = None
+        elif self._in_window_since is None:
+            self._in_window_since = t
+        samples = self._samples
+        self.tracking = Tracking(
+            rms_error_m=math.sqrt(self._sum_square / samples) if samples else 0.0,
+            max_error_m=self._max_error,
+            final_error_m=abs(error),
+            samples=samples,
+            task_id=self._task_id,
+            residual_m=error,
+            residual_speed=velocity,
+            in_window_since=self._in_window_since,
+            interruption=self._interruption,
+        )

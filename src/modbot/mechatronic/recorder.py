@@ -21,7 +21,7 @@ from modbot.mechatronic import names
 from modbot.mechatronic.errors import TelemetryError
 from modbot.mechatronic.telemetry import TELEMETRY_FIELDS, TelemetrySample
 
-_TEXT_FIELDS = {"robot", "module_id", "controller", "state"}
+_TEXT_FIELDS = {"robot", "module_id", "controller", "state", "fault", "fault_reason", "stop"}
 
 
 class TelemetryRecorder:

@@ -18,7 +18,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from modbot.mechatronic.errors import TelemetryError
 
-LoopState = Literal["holding", "following", "stopped"]
+LoopState = Literal["holding", "following", "stopped", "faulted", "gap"]
 RobotState = Literal["configuring", "ready", "moving", "degraded", "unconfigured"]
 ModuleState = Literal["connected", "active", "lost"]
 TaskState = Literal["running", "succeeded", "failed", "stopped"]
@@ -40,7 +40,11 @@ class TelemetrySample(BaseModel):
     """One module's control loop at one instant (SI units; pressures gauge Pa; volts).
 
     ``t`` is on the platform clock (virtual seconds in simulation, epoch seconds on the wall
-    clock); ``error`` is position − reference, as the module measures it.
+    clock); ``error`` is position − reference, as the module measures it. ``fault`` is the
+    code of the module's latched supervision fault ("" when none), ``fault_reason`` its
+    sentence and ``stop`` its stop category ("centre" or "hold"); in state ``gap`` the
+    sensors are silent and ``gap_s`` is the age of the newest sample (position and
+    pressures are then the last ones read).
     """
 
     model_config = _SCHEMA
@@ -57,6 +61,10 @@ class TelemetrySample(BaseModel):
     valve_v: float
     controller: str
     state: LoopState
+    fault: str = ""
+    fault_reason: str = ""
+    stop: str = ""
+    gap_s: float = 0.0
 
     def to_json(self) -> dict[str, Any]:
         """The JSON form published on the telemetry topic."""
@@ -110,6 +118,9 @@ class JointResult(BaseModel):
     max_error_m: float
     final_error_m: float
     samples: int
+    reached: bool = Field(description="inside its target window at the end of the settle time")
+    residual_m: float = Field(description="position − target when the task ended (m or rad)")
+    residual_speed: float = Field(description="estimated speed when the task ended")
 
 
 class TaskStatus(BaseModel):

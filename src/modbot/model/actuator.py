@@ -81,6 +81,49 @@ class SensorSpec(BaseModel):
     acceleration_bits: int = Field(default=12, ge=8, le=24)
 
 
+class SupervisionSpec(BaseModel):
+    """The limits a module's own supervision enforces, as a servo drive's parameters.
+
+    The module's control loop checks them every tick (`modbot.mechatronic.supervision`);
+    they are catalogue data because they follow from the hardware: how far the joint may lag
+    its reference, how fast it may enter its cushioning, what a sane position sensor does.
+    Units: m (or rad), s, m/s (or rad/s), V.
+    """
+
+    model_config = _STRICT
+
+    following_error_window: float = Field(
+        gt=0, description="|reference - position| beyond this is a following error"
+    )
+    following_error_time_s: float = Field(
+        ge=0, description="how long the error may stay beyond the window before a fault"
+    )
+    target_window: float = Field(gt=0, description="position residual of a reached target")
+    target_speed_window: float = Field(gt=0, description="speed residual of a reached target")
+    cushion_entry_speed: float = Field(
+        gt=0, description="fastest allowed entry into a cushioning zone"
+    )
+    braking_deceleration: float = Field(
+        gt=0, description="deceleration assumed for the braking curve before the zone"
+    )
+    deadline_consecutive: int = Field(
+        ge=1, description="this many control periods missed in a row is a fault"
+    )
+    deadline_fraction: float = Field(
+        gt=0, le=1, description="this fraction of periods missed within the window is a fault"
+    )
+    deadline_window_s: float = Field(gt=0, description="window of the missed-period fraction")
+    frozen_time_s: float = Field(
+        gt=0, description="position unchanged this long with the valve open is a frozen sensor"
+    )
+    frozen_valve_v: float = Field(
+        gt=0, description="valve command off centre that must move a free joint"
+    )
+    jump_speed: float = Field(
+        gt=0, description="a position step implying more speed than this is a sensor jump"
+    )
+
+
 class ActuatorSpec(BaseModel):
     """A double-acting pneumatic actuator with its valve, friction and sensors.
 
@@ -115,6 +158,7 @@ class ActuatorSpec(BaseModel):
     valve: ValveSpec
     friction: FrictionSpec
     sensors: SensorSpec
+    supervision: SupervisionSpec
 
     @model_validator(mode="after")
     def _supply_inside_range(self) -> ActuatorSpec:

@@ -1,0 +1,269 @@
+"""The module's own supervision, each fault driven on simulated time: stop, reason, latch, reset.
+
+One joint (module x of the Cartesian example) in the simulated world, stepped in lock-step
+with its `ModuleLoop`: tick at t = k·period, then the physics for one period. Each test
+provokes one fault the way it happens on a machine and checks the stop it ends in (valve
+centred, or held under control), the reason, that it stays latched, and that only a reset
+clears it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+from modbot.drivers import DriverFault, JointReading, SensorGap
+from modbot.mechatronic.controller import own_inertia, point_to_point
+from modbot.mechatronic.hardware import GuardedDriver
+from modbot.mechatronic.module_loop import LoopCommand, ModuleLoop
+from modbot.mechatronic.supervision import STOPS, Supervisor, Travel
+from modbot.mechatronic.telemetry import TelemetrySample
+from modbot.motion import JointReference, PneumaticJointModel, make_controller
+
+from .support import cell_of
+
+PERIOD = 1e-3
+MODULE = "x"
+
+
+@dataclass
+class Scripted:
+    """A driver between the loop and the cell that can freeze, jump, fall silent or fail."""
+
+    inner: object
+    frozen_from: float = math.inf
+    jump_from: float = math.inf
+    jump_m: float = 0.0
+    gap: tuple[float, float] = (math.inf, math.inf)
+    fail_from: float = math.inf
+    now: float = 0.0
+    commands: list[float] = field(default_factory=list)
+    _frozen: JointReading | None = None
+
+    def read_sensors(self) -> JointReading:
+        reading = self.inner.read_sensors()  # type: ignore[attr-defined]
+        if self.gap[0] <= self.now < self.gap[1]:
+            self.inner.stop()  # type: ignore[attr-defined]
+            raise SensorGap(self.now - self.gap[0], "test: no sample from the sensor node")
+        if self.now >= self.frozen_from:
+            self._frozen = self._frozen or reading
+            return replace(self._frozen, time=reading.time)
+        if self.now >= self.jump_from:
+            return replace(reading, position=reading.position + self.jump_m)
+        return reading
+
+    def set_valve(self, volts: float) -> None:
+        if self.now >= self.fail_from:
+            self.inner.stop()  # type: ignore[attr-defined]
+            raise DriverFault("timeout", "test: valve DAC did not acknowledge (SPI)")
+        self.commands.append(volts)
+        self.inner.set_valve(volts)  # type: ignore[attr-defined]
+
+    def stop(self) -> None:
+        self.commands.append(5.0)
+        self.inner.stop()  # type: ignore[attr-defined]
+
+
+class Bench:
+    """One module's loop and its world, stepped together on simulated time."""
+
+    def __init__(self, start_q: float = 0.1, **script: object) -> None:
+        self.cell = cell_of("cartesian_3dof", initial_q={MODULE: start_q})
+        module_type = self.cell.robot.modules[self.cell.joint(MODULE)].type
+        self.module_type = module_type
+        low, high = (float(v) for v in module_type.range)
+        actuator = module_type.actuator
+        model = PneumaticJointModel(actuator, low, high, own_inertia(module_type))
+        self.driver = Scripted(self.cell.driver(MODULE), **script)  # type: ignore[arg-type]
+        travel = Travel(low, high, actuator.cushioning_length,
+                        actuator.sensors.position_resolution, actuator.valve.command_centre_v,
+                        module_type.joint)
+        self.supervisor = Supervisor(actuator.supervision, travel, PERIOD)
+        self.samples: list[TelemetrySample] = []
+        command = LoopCommand("hold", make_controller("ct", model, 0), JointReference(start_q))
+        self.loop = ModuleLoop(
+            GuardedDriver(self.driver),  # type: ignore[arg-type]
+            command,
+            self.supervisor,
+            robot="r",
+            module_id=MODULE,
+            period_s=PERIOD,
+            telemetry_every=10,
+            publish=self.samples.append,
+        )
+        self.k = 0
+
+    @property
+    def t(self) -> float:
+        return self.k * PERIOD
+
+    def run(self, seconds: float, *, skip_every: int = 0, skip: int = 0) -> None:
+        """Tick and step for ``seconds``; every ``skip_every``-th tick, ``skip`` periods
+        pass without a tick (the physics goes on), as when the loop's computer is starved."""
+        for n in range(round(seconds / PERIOD)):
+            self.k += 1
+            if skip_every and n % skip_every == skip_every - 1:
+                for _ in range(skip):
+                    self.cell.step(PERIOD)
+                    self.k += 1
+            self.driver.now = self.t
+            self.loop.tick(self.t)
+            self.cell.step(PERIOD)
+
+    def follow(self, start: float, end: float, duration: float) -> None:
+        trajectory = point_to_point(MODULE, start, end, duration)
+        command = self.loop.command.next(
+            mode="follow", trajectory=trajectory, start_time=self.t + PERIOD,
+            hold=JointReference(end), task_id="test",
+        )
+        self.loop.set_command(command)
+
+    def reset(self) -> None:
+        command = self.loop.command
+        self.loop.set_command(command.next(
+            mode="hold", trajectory=None, hold=JointReference(self.cell.true_position(MODULE)),
+            reset=command.reset + 1,
+        ))
+
+    def valve_centred_since(self, t: float) -> bool:
+        ticks = round((self.t - t) / PERIOD) - 1
+        return all(v == 5.0 for v in self.driver.commands[-ticks:])
+
+    @property
+    def impacts(self) -> int:
+        return int(self.cell.world.end_stop_hits[self.cell.joint(MODULE)])
+
+
+def test_a_healthy_move_raises_no_fault_and_ends_inside_its_target_window() -> None:
+    bench = Bench()
+    bench.run(0.3)
+    bench.follow(0.1, 0.2, 1.0)
+    bench.run(2.0)
+    assert bench.loop.fault is None
+    tracking = bench.loop.tracking
+    assert tracking is not None and tracking.interruption == ""
+    limits = bench.module_type.actuator.supervision
+    assert abs(tracking.residual_m) <= limits.target_window
+    assert tracking.in_window_since is not None and tracking.in_window_since >= 1.3
+
+
+def test_a_trajectory_the_actuator_cannot_follow_is_a_following_error_that_centres() -> None:
+    bench = Bench()
+    bench.run(0.3)
+    bench.follow(0.05 + 0.05, 0.25, 0.05)  # 0.15 m in 50 ms: 4.5 m/s at its peak
+    bench.run(0.5)
+    fault = bench.loop.fault
+    assert fault is not None and fault.code == "following_error" and fault.stop == "centre"
+    assert STOPS["following_error"] == "centre"
+    assert "beyond its 10.00 mm window for 20 ms" in fault.reason
+    assert bench.valve_centred_since(fault.t + PERIOD)
+    assert bench.loop.snapshot is not None and bench.loop.snapshot.state == "faulted"
+    last = bench.samples[-1]
+    assert (last.state, last.fault, last.stop) == ("faulted", "following_error", "centre")
+    assert last.fault_reason == fault.reason
+    tracking = bench.loop.tracking
+    assert tracking is not None and tracking.interruption.startswith("fault following_error")
+    assert bench.impacts == 0
+
+
+def test_missed_periods_in_a_row_beyond_the_budget_centre_the_valve() -> None:
+    bench = Bench()
+    bench.run(0.3)
+    budget = bench.module_type.actuator.supervision.deadline_consecutive
+    bench.run(0.01, skip_every=5, skip=budget - 1)  # one short of the budget: tolerated
+    assert bench.loop.fault is None and bench.supervisor.missed_periods == 2 * (budget - 1)
+    bench.supervisor.reset()  # start the window afresh: only the run of misses below counts
+    bench.run(0.002, skip_every=2, skip=budget)
+    fault = bench.loop.fault
+    assert fault is not None and fault.code == "deadline_budget" and fault.stop == "centre"
+    assert f"{budget} control periods missed in a row" in fault.reason
+    bench.run(0.1)
+    assert bench.valve_centred_since(fault.t + PERIOD)
+
+
+def test_a_fraction_of_missed_periods_beyond_the_budget_is_a_fault() -> None:
+    bench = Bench()
+    bench.run(0.3)
+    limits = bench.module_type.actuator.supervision
+    bench.run(1.0, skip_every=10, skip=1)  # 1 in 11 periods missed: 9 %
+    fault = bench.loop.fault
+    assert fault is not None and fault.code == "deadline_budget" and fault.stop == "centre"
+    needed = round(limits.deadline_fraction * limits.deadline_window_s / PERIOD)
+    assert f"{needed} of the last 1000 control periods missed" in fault.reason
+
+
+def test_heading_into_the_cushioning_zone_too_fast_is_a_controlled_hold_stop() -> None:
+    bench = Bench(start_q=0.05)
+    bench.run(0.3)
+    bench.follow(0.05, 0.279, 0.32)  # ≈ 1.07 m/s peak, arriving at the zone's edge
+    bench.run(1.0)
+    fault = bench.loop.fault
+    assert fault is not None and fault.code == "end_approach_speed" and fault.stop == "hold"
+    assert "toward its upper end" in fault.reason and "entry limit 0.500 m/s" in fault.reason
+    # held under control: the valve keeps working, the joint stops short of the stop
+    assert not bench.valve_centred_since(bench.t - 0.5)
+    held = bench.cell.true_position(MODULE)
+    assert held < bench.module_type.range[1] - 1e-3
+    bench.run(0.5)
+    assert abs(bench.cell.true_position(MODULE) - held) < 1e-3
+    assert bench.impacts == 0
+    assert bench.samples[-1].state == "faulted" and bench.samples[-1].stop == "hold"
+
+
+def test_a_frozen_position_with_the_valve_open_centres_the_valve() -> None:
+    bench = Bench(frozen_from=0.6)
+    bench.run(0.3)
+    bench.follow(0.1, 0.12, 2.0)  # slow: the following error stays inside its window
+    bench.run(1.0)
+    fault = bench.loop.fault
+    assert fault is not None and fault.code == "sensor_frozen" and fault.stop == "centre"
+    assert "for 200 ms while the valve is" in fault.reason
+    assert bench.valve_centred_since(fault.t + PERIOD)
+
+
+def test_a_jumping_position_centres_the_valve() -> None:
+    bench = Bench(jump_from=0.5, jump_m=0.02)
+    bench.run(0.6)
+    fault = bench.loop.fault
+    assert fault is not None and fault.code == "sensor_jump" and fault.stop == "centre"
+    assert "position jumped 20.00 mm in 1.0 ms" in fault.reason
+
+
+def test_a_driver_fault_is_latched_with_the_drivers_code_and_reason() -> None:
+    bench = Bench(fail_from=0.2)
+    bench.run(0.3)
+    fault = bench.loop.fault
+    assert fault is not None and (fault.code, fault.stop) == ("timeout", "centre")
+    assert fault.reason == "test: valve DAC did not acknowledge (SPI)"
+
+
+def test_a_fault_stays_latched_until_reset_and_the_joint_then_holds() -> None:
+    bench = Bench()
+    bench.run(0.3)
+    bench.follow(0.1, 0.25, 0.05)
+    bench.run(0.5)
+    assert bench.loop.fault is not None
+    bench.follow(0.1, 0.2, 1.0)  # a new command does not clear the latch
+    bench.run(0.2)
+    assert bench.loop.fault is not None and bench.samples[-1].state == "faulted"
+    bench.reset()
+    bench.run(0.5)
+    assert bench.loop.fault is None and bench.samples[-1].state == "holding"
+    assert bench.samples[-1].fault == ""
+    assert abs(bench.samples[-1].error) < 1e-3
+
+
+def test_a_sensor_gap_holds_the_joint_and_resumes_holding_where_it_is() -> None:
+    bench = Bench(gap=(0.8, 0.9))
+    bench.run(0.3)
+    bench.follow(0.1, 0.2, 1.0)
+    bench.run(0.55)
+    assert bench.samples[-1].state == "gap" and bench.samples[-1].gap_s > 0.0
+    bench.run(1.0)
+    assert bench.loop.fault is None  # a gap is not a fault
+    tracking = bench.loop.tracking
+    assert tracking is not None and "sensor gap" in tracking.interruption
+    resumed = bench.cell.true_position(MODULE)
+    assert bench.samples[-1].state == "holding"
+    assert 0.1 < resumed < 0.2 and abs(bench.samples[-1].reference - resumed) < 1e-3
+
