@@ -9,8 +9,9 @@ Behaviours of the seed (§5.3, R-CTL-2), all from the one loop:
 
 Skills: ``follow`` {trajectory: JointTrajectory JSON, start_time: platform time},
 ``hold`` {position?, force_ff?}, ``set_gains`` {gains}, ``set_controller`` {kind, gains?,
-inertia?}, ``set_supervision`` {limits}, ``reset``, ``stop`` and ``status``. Every one of them only builds a new immutable
-`LoopCommand` and swaps it in; the loop takes it up at its next tick (see `module_loop`).
+inertia?}, ``set_supervision`` {limits}, ``reset``, ``stop`` and ``status``. Every one
+of them only builds a new immutable `LoopCommand` and swaps it in; the loop takes it up at
+its next tick (see `module_loop`).
 Bad input — gains out of range, a trajectory for another module or one that leaves this
 module's travel, a start time already past — is refused with the reason.
 
