@@ -1,20 +1,23 @@
 """The coalition leader: the robot as one agent, formed from whichever modules are there.
 
 It subscribes to the yellow pages of its robot's area. Whenever modules join, leave or
-expire, it gathers their descriptions (registration properties: type and what each port
-senses), rebuilds the `Assembly` from those port reports, recognises the structure, builds
-the `Robot` model, tells each module the inertia it moves and its gains, and (re-)registers
-the robot's composite skills — move, follow, home, stop, status — in its own area and in the
-production-line area, with the geometry and workspace as skill parameters. Every change is
-published as a `RobotStatus` on ``robot/<robot>/status``.
+expire, it folds the notices into its member table (`membership`), rebuilds the `Assembly`
+from the modules' port reports, recognises the structure, builds the `Robot` model, tells
+each module the inertia it moves and its gains, and (re-)registers the robot's composite
+skills — move, follow, home, stop, status — in its own area and in the production-line
+area, with the geometry and workspace as skill parameters (`configuration`). Every change
+is published as a `RobotStatus` on ``robot/<robot>/status`` (`status`).
 
 Tasks (follow, move, home) run one at a time: validate the key points → inverse kinematics →
 splines → one `JointTrajectory` per module with a common start time (computed-torque
 feed-forward from the model inside) sent with FIPA Request; progress is supervised through
-the modules' telemetry. A module that goes silent or leaves during a task is lost: the
-others are told to hold where they are, the task fails naming it, and nothing is commanded
-beyond the joints' limits (each module also refuses trajectories that leave its travel).
-When the module comes back, the robot re-configures and is ready again.
+the modules' telemetry (`execution`). A module that goes silent or leaves during a task is
+lost: the others are told to hold where they are, the task fails naming it, and nothing is
+commanded beyond the joints' limits (each module also refuses trajectories that leave its
+travel). When the module comes back, the robot re-configures and is ready again.
+
+This module is the agent that ties the four parts together: it owns the state they share
+and does the messaging.
 """
 
 from __future__ import annotations
@@ -22,75 +25,48 @@ from __future__ import annotations
 import asyncio
 import itertools
 import logging
-import math
 import time
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from modbot.agents import Agent, AgentId, CyclicBehaviour, ProtocolError, SkillSpec, native_skill
+from modbot.agents import Agent, CyclicBehaviour, ProtocolError, native_skill
 from modbot.agents.message import JSONValue
 from modbot.agents.subscription import Subscription
 from modbot.agents.topics import TopicSubscription
 from modbot.errors import ModbotError
 from modbot.mechatronic import names
 from modbot.mechatronic.errors import TaskFailed
-from modbot.mechatronic.resource import PROPERTY_REPORT
+from modbot.mechatronic.leader.configuration import (
+    WORKSPACE_SAMPLES,
+    module_settings,
+    recognise,
+    skill_offer,
+    workspace_summary,
+)
+from modbot.mechatronic.leader.execution import (
+    SUPERVISION_PERIOD_S,
+    LostModule,
+    TaskExecution,
+    joint_move,
+    refuse_outside,
+)
+from modbot.mechatronic.leader.membership import Member, MemberTable
+from modbot.mechatronic.leader.status import robot_status
 from modbot.mechatronic.tasks import TaskResponder, task_template
 from modbot.mechatronic.telemetry import (
-    DHEntry,
     JointResult,
-    ModuleEntry,
     RobotState,
     RobotStatus,
     TaskState,
     TaskStatus,
 )
-from modbot.model import (
-    Assembly,
-    Catalogue,
-    ModuleReport,
-    Robot,
-    load_catalogue,
-    recognise_structure,
-)
-from modbot.model.summary import workspace_bounds
-from modbot.motion import (
-    CONTROLLER_KINDS,
-    TrajectoryPlan,
-    default_gains,
-    plan_trajectory,
-    validate_key_points,
-)
-from modbot.motion.joint_models import joint_models
+from modbot.model import Catalogue, ModuleReport, Robot, load_catalogue
+from modbot.motion import CONTROLLER_KINDS, TrajectoryPlan, plan_trajectory
 
 _log = logging.getLogger(__name__)
 
 TASK_ACTIONS = frozenset({"follow", "move", "home"})
-#: Peak speed of the leader's own point-to-point moves, as a fraction of each joint's limit.
-MOVE_SPEED_FRACTION = 0.2
-MOVE_MIN_S = 0.5
-WORKSPACE_SAMPLES = 256
-_SUPERVISION_PERIOD_S = 0.02
-_STATUS_PERIOD_S = 0.1
-
-
-class LostModule(TaskFailed):
-    """A module of the robot stopped answering (or left) while a task needed it."""
-
-
-@dataclass
-class _Member:
-    """What the yellow pages say about one module's agents."""
-
-    module_id: str
-    resource: AgentId | None = None
-    control: AgentId | None = None
-    report: ModuleReport | None = None
-    host: str = ""
-    type: str = ""
-    zero_position: float | None = None
 
 
 class CoalitionLeader(Agent):
@@ -134,22 +110,28 @@ class CoalitionLeader(Agent):
         self.catalogue = catalogue if catalogue is not None else load_catalogue()
         self.controller_kind = controller
         self.lease = lease
-        self.lead_s = lead_s
-        self.settle_s = settle_s
-        self.telemetry_timeout_s = telemetry_timeout_s
         self.request_timeout_s = request_timeout_s
         self.status_topic = names.robot_status_topic(robot)
-        self.members: dict[str, _Member] = {}
+        self.table = MemberTable(owner=self.name)
         self.robot: Robot | None = None
         self.chain: tuple[str, ...] = ()
         self.robot_state: RobotState = "unconfigured"
         self.message = "waiting for modules"
-        self.lost: dict[str, str] = {}
         self.configuration_ms: float | None = None
         self.configurations = 0
         self.task: TaskStatus | None = None
         self.latest: dict[str, dict[str, Any]] = {}
         self.last_seen: dict[str, float] = {}
+        self.execution = TaskExecution(
+            request=self._request_module,
+            clock=lambda: self.clock,
+            table=self.table,
+            last_seen=self.last_seen,
+            on_progress=self._on_progress,
+            lead_s=lead_s,
+            settle_s=settle_s,
+            telemetry_timeout_s=telemetry_timeout_s,
+        )
         self._reports: tuple[ModuleReport, ...] = ()
         self._workspace: dict[str, Any] | None = None
         self._task_runner: asyncio.Task[Any] | None = None
@@ -164,6 +146,28 @@ class CoalitionLeader(Agent):
             ),
             task_template(TASK_ACTIONS),
         )
+
+    @property
+    def members(self) -> dict[str, Member]:
+        """The modules the yellow pages announce now, by id (the member table's)."""
+        return self.table.members
+
+    @property
+    def lost(self) -> dict[str, str]:
+        """The lost modules of the robot's chain and why (the member table's)."""
+        return self.table.lost
+
+    @property
+    def lead_s(self) -> float:
+        return self.execution.lead_s
+
+    @property
+    def settle_s(self) -> float:
+        return self.execution.settle_s
+
+    @property
+    def telemetry_timeout_s(self) -> float:
+        return self.execution.telemetry_timeout_s
 
     # -- start and stop ---------------------------------------------------------------------
     async def setup(self) -> None:
@@ -183,49 +187,8 @@ class CoalitionLeader(Agent):
             self._membership.cancel()
 
     # -- what the yellow pages say ----------------------------------------------------------
-    def _apply_notice(self, notice: JSONValue) -> bool:
-        """Update the member table from one membership notice; True if it mattered."""
-        if not isinstance(notice, dict) or not isinstance(notice.get("registration"), dict):
-            return False
-        registration = notice["registration"]
-        properties = registration.get("properties", {})
-        role = properties.get("role")
-        module_id = properties.get("module_id")
-        if role not in (names.ROLE_RESOURCE, names.ROLE_CONTROL) or not isinstance(module_id, str):
-            return False
-        agent = AgentId(str(registration["agent"]))
-        event = notice.get("event")
-        member = self.members.setdefault(module_id, _Member(module_id))
-        if event == "leave":
-            if role == names.ROLE_RESOURCE:
-                member.resource, member.report = None, None
-            else:
-                member.control = None
-            reason = str(notice.get("reason", "left"))
-            if module_id in self.chain:
-                self.lost[module_id] = reason
-            if member.resource is None and member.control is None:
-                del self.members[module_id]
-            return True
-        if role == names.ROLE_RESOURCE:
-            member.resource = agent
-            member.host = str(properties.get("host", ""))
-            member.type = str(properties.get("type", ""))
-            try:
-                member.report = ModuleReport.model_validate(properties.get(PROPERTY_REPORT))
-            except ValueError as error:
-                _log.warning("%s: module %s sent a bad report: %s", self.name, module_id, error)
-                member.report = None
-        else:
-            member.control = agent
-            zero = properties.get("zero_position")
-            member.zero_position = float(zero) if isinstance(zero, int | float) else None
-        if member.resource is not None and member.control is not None:
-            self.lost.pop(module_id, None)
-        return True
-
     async def _on_membership(self, notices: list[JSONValue]) -> None:
-        if not any([self._apply_notice(n) for n in notices]):
+        if not any([self.table.apply(n, self.chain) for n in notices]):
             return
         if self._changed_at is None:
             self._changed_at = time.perf_counter()
@@ -243,26 +206,21 @@ class CoalitionLeader(Agent):
     async def _reconfigure(self) -> None:
         begun = self._changed_at if self._changed_at is not None else time.perf_counter()
         self._changed_at = None
-        complete = [
-            m.report for m in self.members.values()
-            if m.resource is not None and m.control is not None and m.report is not None
-            and m.module_id not in self.lost
-        ]
-        reports = tuple(sorted(complete, key=lambda r: r.id))
+        reports = self.table.complete_reports()
         if not reports:
             state: RobotState = "degraded" if self.lost else "unconfigured"
-            await self._unconfigure(state, self._lost_message() or "waiting for modules")
+            await self._unconfigure(state, self.table.lost_message() or "waiting for modules")
             return
         if reports == self._reports and self.robot is not None:
             return
         try:
-            assembly = Assembly.from_port_reports(
-                reports, base=self.base, effector=self.effector, name=self.robot_name
+            robot = recognise(
+                reports, base=self.base, effector=self.effector, name=self.robot_name,
+                catalogue=self.catalogue,
             )
-            robot = recognise_structure(assembly, self.catalogue)
         except ModbotError as error:
             state = "degraded" if self.lost else "configuring"
-            reason = "; ".join(filter(None, [self._lost_message(), str(error)]))
+            reason = "; ".join(filter(None, [self.table.lost_message(), str(error)]))
             await self._unconfigure(state, reason)
             return
         try:
@@ -274,13 +232,7 @@ class CoalitionLeader(Agent):
         self.chain = tuple(m.id for m in robot.modules)
         self._reports = reports
         self.lost.clear()
-        bounds = workspace_bounds(robot, WORKSPACE_SAMPLES)
-        self._workspace = {
-            "lower": [float(v) for v in bounds.lower],
-            "upper": [float(v) for v in bounds.upper],
-            "max_reach": float(bounds.max_reach),
-            "exact": bool(bounds.exact),
-        }
+        self._workspace = workspace_summary(robot, WORKSPACE_SAMPLES)
         await self._register()
         self.configuration_ms = (time.perf_counter() - begun) * 1e3
         self.configurations += 1
@@ -291,28 +243,16 @@ class CoalitionLeader(Agent):
 
     async def _configure_modules(self, robot: Robot) -> None:
         """Tell each module the inertia it moves (H_ii at mid-travel) and its gains."""
-        models = joint_models(robot)
         calls = []
-        for j, module in enumerate(robot.modules):
-            control = self.members[module.id].control
+        for module, settings in zip(
+            robot.modules, module_settings(robot, self.controller_kind), strict=True
+        ):
+            control = self.table.control_agent(module.id)
             assert control is not None
-            gains = default_gains(self.controller_kind, models[j], j)
             calls.append(
-                self.request(
-                    control,
-                    "set_controller",
-                    {
-                        "kind": self.controller_kind,
-                        "gains": gains.as_dict(),
-                        "inertia": float(models[j].inertia),
-                    },
-                    timeout=self.request_timeout_s,
-                )
+                self.request(control, "set_controller", settings, timeout=self.request_timeout_s)
             )
         await asyncio.gather(*calls)
-
-    def _lost_message(self) -> str:
-        return ", ".join(f"module {m!r} lost ({why})" for m, why in sorted(self.lost.items()))
 
     async def _unconfigure(self, state: RobotState, message: str) -> None:
         """No robot now; ``self.chain`` keeps the last one so that lost modules are named."""
@@ -329,32 +269,9 @@ class CoalitionLeader(Agent):
 
     async def _register(self) -> None:
         """Register the skills this robot offers now, in its own area and the line's."""
-        robot = self.robot
-        parameters: dict[str, JSONValue] = {"robot": self.robot_name}
-        skills = ["status", "stop"]
-        if robot is not None:
-            parameters.update(
-                geometry=robot.geometry,
-                dof=robot.n,
-                joint_types="".join(robot.joint_types),
-                modules=list(self.chain),
-            )
-            if self._workspace is not None:
-                parameters.update(
-                    workspace_lower=self._workspace["lower"],
-                    workspace_upper=self._workspace["upper"],
-                    max_reach=self._workspace["max_reach"],
-                )
-            skills = ["move", "follow", "home", "stop", "status"]
-        specs = [
-            SkillSpec(name, "composite", parameters, _INPUTS[name], _DOCS[name]) for name in skills
-        ]
+        specs, properties = skill_offer(self.robot_name, self.robot, self.chain, self._workspace)
         await self.yellow_pages(self.directory).register(
-            [self.area, self.line_area],
-            skills=specs,
-            properties={"role": names.ROLE_LEADER, "robot": self.robot_name,
-                        "configured": robot is not None},
-            lease=self.lease,
+            [self.area, self.line_area], skills=specs, properties=properties, lease=self.lease
         )
 
     # -- telemetry --------------------------------------------------------------------------
@@ -386,47 +303,20 @@ class CoalitionLeader(Agent):
                     f"within {self.telemetry_timeout_s} s",
                     {"modules": missing},
                 )
-            await self.clock.sleep(_SUPERVISION_PERIOD_S / 4)
+            await self.clock.sleep(SUPERVISION_PERIOD_S / 4)
 
     # -- status -----------------------------------------------------------------------------
     def robot_status(self) -> RobotStatus:
-        robot = self.robot
-        chain = self.chain if robot is not None else ()
-        modules = []
-        for module_id in sorted(set(self.members) | set(self.lost)):
-            member = self.members.get(module_id)
-            state = (
-                "lost" if module_id in self.lost
-                else "active" if module_id in chain
-                else "connected"
-            )
-            modules.append(
-                ModuleEntry(
-                    id=module_id,
-                    type=member.type if member else "",
-                    joint=chain.index(module_id) if module_id in chain else None,
-                    state=state,
-                    host=member.host if member else "",
-                    agents=[
-                        a.name for a in (member.resource, member.control) if a is not None
-                    ] if member else [],
-                )
-            )
-        return RobotStatus(
-            robot=self.robot_name,
+        return robot_status(
+            robot_name=self.robot_name,
             state=self.robot_state,
-            geometry=robot.geometry if robot else None,
-            joint_types="".join(robot.joint_types) if robot else None,
-            dh=[
-                DHEntry(theta=row.theta, d=row.d, a=row.a, alpha=row.alpha, joint=row.joint)
-                for row in (robot.dh if robot else ())
-            ],
-            joint_limits=[(float(lo), float(hi)) for lo, hi in robot.joint_limits] if robot else [],
-            modules=modules,
+            message=self.message,
+            robot=self.robot,
+            chain=self.chain,
+            table=self.table,
             workspace=self._workspace,
             task=self.task,
             configuration_ms=self.configuration_ms,
-            message=self.message,
             time=self.clock.now(),
         )
 
@@ -443,7 +333,7 @@ class CoalitionLeader(Agent):
         if self._task_runner is not None and not self._task_runner.done():
             stopped = self.task.id if self.task else None
             self._task_runner.cancel()
-        await self._hold_all(self.chain)
+        await self.execution.hold_all(self.chain)
         return {"stopped": stopped}
 
     # -- tasks ------------------------------------------------------------------------------
@@ -544,7 +434,7 @@ class CoalitionLeader(Agent):
         key_points = np.asarray(points, dtype=float)
         if key_points.ndim != 2 or key_points.shape[1] != 3:
             raise TaskFailed(f"points must be rows of (x, y, z), got shape {key_points.shape}")
-        self._refuse_outside(robot, key_points)
+        refuse_outside(self.robot_name, robot, key_points)
         if controller is not None and controller != self.controller_kind:
             if controller not in CONTROLLER_KINDS:
                 raise TaskFailed(
@@ -565,79 +455,24 @@ class CoalitionLeader(Agent):
             "results": results,
         }
 
-    def _refuse_outside(self, robot: Robot, points: np.ndarray) -> None:
-        """Fail naming every key point the robot cannot reach, and why.
-
-        `validate_key_points` names the joints whose limits a point needs beyond; a point
-        off the reachable set of a robot with fewer than three joints needs no joint beyond
-        its limits and is reported with its distance to the nearest reachable point
-        (``joint``/``module_id`` null, ``excess_m`` that distance).
-        """
-        rejected = [_jsonable(r.as_dict()) for r in validate_key_points(robot, points)]
-        reasons = [r.describe() for r in validate_key_points(robot, points)]
-        named = {int(r["index"]) for r in rejected}
-        for index, point in enumerate(points):
-            if index in named:
-                continue
-            containment = robot.contains(point)
-            if not containment.inside:
-                rejected.append(
-                    {
-                        "index": index,
-                        "point": [float(c) for c in point],
-                        "joint": None,
-                        "module_id": None,
-                        "value": None,
-                        "limit": None,
-                        "excess_m": float(containment.distance),
-                    }
-                )
-                reasons.append(f"point {index}: {containment}")
-        if rejected:
-            raise TaskFailed(
-                f"{len(rejected)} key point(s) outside the workspace of robot "
-                f"{self.robot_name!r}: {'; '.join(reasons)}",
-                {"rejected_points": rejected},
-            )
-
     async def _move_to(
         self, x: float, y: float, z: float, duration: float | None
     ) -> dict[str, JSONValue]:
         robot = self._require_ready()
         target = np.array([x, y, z], dtype=float)
-        self._refuse_outside(robot, target[None, :])
+        refuse_outside(self.robot_name, robot, target[None, :])
         q_now = await self.joint_positions()
         q_target = np.asarray(robot.ik(target, q0=q_now).q, dtype=float)
-        plan = self._joint_move(robot, q_now, q_target, duration)
+        plan = joint_move(robot, q_now, q_target, duration)
         start, results = await self._execute(plan, progress=(0.0, 1.0))
         return {"start_time": start, "duration_s": plan.duration, "results": results}
 
     async def _home(self) -> dict[str, JSONValue]:
         robot = self._require_ready()
-        zeros = []
-        for module_id in self.chain:
-            zero = self.members[module_id].zero_position
-            zeros.append(0.0 if zero is None else zero)
-        plan = self._joint_move(robot, await self.joint_positions(), np.array(zeros), None)
+        zeros = np.array(self.table.zero_positions(self.chain))
+        plan = joint_move(robot, await self.joint_positions(), zeros, None)
         start, results = await self._execute(plan, progress=(0.0, 1.0))
         return {"start_time": start, "duration_s": plan.duration, "results": results}
-
-    def _joint_move(
-        self, robot: Robot, start: np.ndarray, end: np.ndarray, duration: float | None
-    ) -> TrajectoryPlan:
-        """A rest-to-rest joint-space move, timed from the joints' speed limits."""
-        limits = np.asarray(robot.joint_limits, dtype=float)
-        end = np.clip(end, limits[:, 0], limits[:, 1])
-        start = np.clip(start, limits[:, 0], limits[:, 1])
-        if duration is None:
-            speed = MOVE_SPEED_FRACTION * np.asarray(robot.velocity_limits, dtype=float)
-            duration = max(MOVE_MIN_S, float(np.max(1.5 * np.abs(end - start) / speed)))
-        if not (math.isfinite(duration) and duration > 0):
-            raise TaskFailed(f"move duration must be > 0 s, got {duration}")
-        return plan_trajectory(
-            robot, np.vstack([start, end]), times=[0.0, duration], space="joint",
-            spline="clamped", rescale=True,
-        )
 
     async def _approach(self, robot: Robot, first: np.ndarray) -> bool:
         """Bring the joints to a trajectory's first point if they are not there already."""
@@ -645,143 +480,35 @@ class CoalitionLeader(Agent):
         tolerance = np.where(np.array(robot.joint_types) == "P", 1e-3, 1e-2)
         if np.all(np.abs(q_now - first) <= tolerance):
             return False
-        plan = self._joint_move(robot, q_now, first, None)
+        plan = joint_move(robot, q_now, first, None)
         await self._execute(plan, progress=(0.0, 0.1), settle_s=0.0)
         return True
 
     async def _execute(
         self, plan: TrajectoryPlan, *, progress: tuple[float, float], settle_s: float | None = None
     ) -> tuple[float, list[dict[str, JSONValue]]]:
-        """Send every joint its trajectory with one start time, supervise, gather results.
-
-        Returns the common start time (platform clock) and the per-joint results.
-        """
-        settle = self.settle_s if settle_s is None else settle_s
+        """Run ``plan`` on the chain (`TaskExecution.run`); a lost module degrades the robot."""
         task_id = self.task.id if self.task else ""
-        chain = self.chain
-        start = self.clock.now() + self.lead_s
-        calls = [
-            self._request_module(
-                module_id,
-                "follow",
-                {"trajectory": trajectory.to_dict(), "start_time": start, "task_id": task_id},
+        try:
+            return await self.execution.run(
+                plan, self.chain, task_id, progress=progress, settle_s=settle_s
             )
-            for module_id, trajectory in zip(chain, plan.joints, strict=True)
-        ]
-        outcomes = await asyncio.gather(*calls, return_exceptions=True)
-        for module_id, outcome in zip(chain, outcomes, strict=True):
-            if isinstance(outcome, BaseException):
-                await self._hold_all(chain)
-                raise TaskFailed(
-                    f"module {module_id!r} did not take its trajectory: {outcome}; the robot "
-                    "holds its position",
-                    {"module_id": module_id},
-                ) from None
-        end = start + plan.duration
-        done_at = end + settle
-        next_status = self.clock.now()
-        while True:
-            now = self.clock.now()
-            lost = self._silent_modules(now) + [m for m in chain if m in self.lost]
-            if lost:
-                await self._abort(sorted(set(lost)))
-            if now >= done_at:
-                break
-            fraction = min(max((now - start) / max(plan.duration, 1e-9), 0.0), 1.0)
-            if now >= next_status and self.task is not None:
-                low, high = progress
-                self.task = self.task.model_copy(update={"progress": low + (high - low) * fraction})
-                self._publish_status()
-                next_status = now + _STATUS_PERIOD_S
-            await self.clock.sleep(min(_SUPERVISION_PERIOD_S, max(done_at - now, 0.0)))
-        return start, await self._results(task_id)
+        except LostModule:
+            self.robot_state = "degraded"
+            raise
 
-    def _silent_modules(self, now: float) -> list[str]:
-        timeout = self.telemetry_timeout_s
-        return [m for m in self.chain if now - self.last_seen.get(m, -math.inf) > timeout]
-
-    async def _abort(self, lost: list[str]) -> None:
-        for module_id in lost:
-            self.lost.setdefault(module_id, "silent")
-        others = [m for m in self.chain if m not in lost]
-        held = await self._hold_all(others)
-        self.robot_state = "degraded"
-        reasons = ", ".join(f"{m} ({self.lost[m]})" for m in lost)
-        raise LostModule(
-            f"module {lost[0]!r} lost during the task: {reasons}; the other modules hold "
-            f"their positions ({', '.join(others) or 'none'})",
-            {"module_id": lost[0], "lost_modules": lost, "held": held},
-        )
-
-    async def _hold_all(self, modules: tuple[str, ...] | list[str]) -> dict[str, float]:
-        """Tell each module to hold where it is now; returns the positions they hold."""
-        calls = [self._request_module(m, "hold", {}) for m in modules]
-        outcomes = await asyncio.gather(*calls, return_exceptions=True)
-        return {
-            m: float(o) for m, o in zip(modules, outcomes, strict=True)
-            if isinstance(o, int | float)
-        }
+    def _on_progress(self, fraction: float) -> None:
+        if self.task is not None:
+            self.task = self.task.model_copy(update={"progress": fraction})
+            self._publish_status()
 
     async def _request_module(
         self, module_id: str, action: str, args: dict[str, JSONValue]
     ) -> JSONValue:
-        member = self.members.get(module_id)
-        if member is None or member.control is None:
+        control = self.table.control_agent(module_id)
+        if control is None:
             raise TaskFailed(f"module {module_id!r} has no control agent registered")
-        return await self.request(member.control, action, args, timeout=self.request_timeout_s)
-
-    async def _results(self, task_id: str) -> list[dict[str, JSONValue]]:
-        statuses = await asyncio.gather(
-            *(self._request_module(m, "status", {}) for m in self.chain)
-        )
-        results = []
-        for j, (module_id, status) in enumerate(zip(self.chain, statuses, strict=True)):
-            tracking = status.get("tracking") if isinstance(status, dict) else None
-            if not isinstance(tracking, dict) or tracking.get("task_id") != task_id:
-                raise TaskFailed(f"module {module_id!r} reports no tracking for task {task_id}")
-            results.append(
-                {
-                    "joint": j,
-                    "module_id": module_id,
-                    "rms_error_m": float(tracking["rms_error_m"]),
-                    "max_error_m": float(tracking["max_error_m"]),
-                    "final_error_m": float(tracking["final_error_m"]),
-                    "samples": int(tracking["samples"]),
-                }
-            )
-        return results
-
-
-def _plain(value: Any) -> JSONValue:
-    if isinstance(value, bool | str) or value is None:
-        return value
-    if isinstance(value, int | np.integer):
-        return int(value)
-    if isinstance(value, float | np.floating):
-        return float(value)
-    return [_plain(v) for v in value]
-
-
-def _jsonable(data: dict[str, Any]) -> dict[str, JSONValue]:
-    """A dict of numbers, strings and sequences as plain JSON (numpy scalars converted)."""
-    return {k: _plain(v) for k, v in data.items()}
-
-
-_INPUTS: dict[str, dict[str, str]] = {
-    "move": {"x": "float", "y": "float", "z": "float", "duration": "float?"},
-    "follow": {"points": "list[list[float]]", "times": "list[float]", "spline": "str?",
-               "controller": "str?", "rescale": "bool?"},
-    "home": {},
-    "stop": {},
-    "status": {},
-}
-_DOCS: dict[str, str] = {
-    "move": "Move the tool point to (x, y, z), rest to rest",
-    "follow": "Follow key points at knot times (validate, IK, splines, per-joint control)",
-    "home": "Move every joint to its module's zero position",
-    "stop": "Stop the current task; every joint holds where it is",
-    "status": "The robot's state, model, modules and task (RobotStatus JSON)",
-}
+        return await self.request(control, action, args, timeout=self.request_timeout_s)
 
 
 class _MembershipReader(CyclicBehaviour):
