@@ -19,7 +19,7 @@ from modbot.mechatronic.leader.configuration import (
     skill_offer,
     workspace_summary,
 )
-from modbot.mechatronic.leader.execution import joint_move
+from modbot.mechatronic.leader.execution import ModuleFaulted, joint_move
 from modbot.mechatronic.leader.status import module_entries, robot_status
 from modbot.mechatronic.resource import PROPERTY_REPORT
 from modbot.model import load_catalogue
@@ -92,11 +92,12 @@ def test_self_configuration_from_port_reports() -> None:
     assert all(lo <= hi for lo, hi in zip(workspace["lower"], workspace["upper"], strict=True))
     chain = tuple(m.id for m in robot.modules)
     specs, properties = skill_offer("r", robot, chain, workspace)
-    assert {s.name for s in specs} == {"move", "follow", "home", "stop", "status"}
+    assert {s.name for s in specs} == {"move", "follow", "home", "stop", "status", "reset"}
     assert properties["configured"] is True
     assert specs[0].parameters["workspace_upper"] == workspace["upper"]
     bare, bare_properties = skill_offer("r", None, chain, None)
-    assert {s.name for s in bare} == {"status", "stop"} and bare_properties["configured"] is False
+    assert {s.name for s in bare} == {"status", "stop", "reset"}
+    assert bare_properties["configured"] is False
 
 
 def test_status_view_names_every_module_and_its_joint() -> None:
@@ -133,7 +134,9 @@ class _Modules:
         if action == "hold":
             return 0.25
         return {"tracking": {"task_id": self.task_id, "rms_error_m": 1e-3, "max_error_m": 2e-3,
-                             "final_error_m": 5e-4, "samples": 10}}
+                             "final_error_m": 5e-4, "samples": 10, "residual_m": 5e-4,
+                             "residual_speed": 0.0, "in_window_since": 1.0,
+                             "interruption": ""}}
 
 
 def _chain() -> tuple[str, ...]:
@@ -145,7 +148,9 @@ def _chain() -> tuple[str, ...]:
     return tuple(m.id for m in robot.modules)
 
 
-def _run_plan(modules: _Modules, last_seen: dict[str, float]) -> Any:
+def _run_plan(
+    modules: _Modules, last_seen: dict[str, float], latest: dict[str, Any] | None = None
+) -> Any:
     """Run a 1 s joint move on the cartesian robot; (start, results) or the TaskFailed."""
     table, _ = _joined_table()
     robot = recognise(
@@ -159,7 +164,7 @@ def _run_plan(modules: _Modules, last_seen: dict[str, float]) -> Any:
     async def main(clock: SimulatedClock) -> Any:
         execution = TaskExecution(
             request=modules.request, clock=lambda: clock, table=table, last_seen=last_seen,
-            on_progress=progress.append, lead_s=0.1, settle_s=0.2, telemetry_timeout_s=0.2,
+            latest=latest or {}, on_progress=progress.append, lead_s=0.1, settle_s=0.2, telemetry_timeout_s=0.2,
         )
         begun = clock.now()
         try:
@@ -199,3 +204,19 @@ def test_execution_holds_everyone_when_a_module_refuses_its_trajectory() -> None
     error, _, _ = _run_plan(modules, {m: math.inf for m in chain})
     assert isinstance(error, TaskFailed) and error.details == {"module_id": chain[1]}
     assert sorted(m for m, action in modules.calls if action == "hold") == sorted(chain)
+
+
+def test_execution_fails_at_once_naming_a_module_whose_supervision_faulted() -> None:
+    chain = _chain()
+    fault = {"t": math.inf, "fault": "following_error", "fault_reason": "12 mm beyond 10 mm",
+             "stop": "centre", "state": "faulted"}
+    modules = _Modules()
+    error, _, _ = _run_plan(modules, {m: math.inf for m in chain}, {chain[1]: fault})
+    assert isinstance(error, ModuleFaulted) and error.details["module_id"] == chain[1]
+    assert error.details["fault"] == {"code": "following_error",
+                                      "reason": "12 mm beyond 10 mm", "stop": "centre"}
+    assert f"module {chain[1]!r} faulted: following_error: 12 mm beyond 10 mm" in str(error)
+    assert sorted(error.details["held"]) == sorted(m for m in chain if m != chain[1])
+    old = {**fault, "t": -math.inf}  # a fault reported before the run began is not this run's
+    outcome, _, _ = _run_plan(_Modules(), {m: math.inf for m in chain}, {chain[1]: old})
+    assert not isinstance(outcome, TaskFailed)

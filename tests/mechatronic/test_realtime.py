@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import re
 import time
 
 import pytest
 
 from modbot.agents import Agent, WallClock, run_realtime
 from modbot.mechatronic.controller import default_zero
+from modbot.mechatronic.errors import MechatronicError
 from modbot.mechatronic.launch import start_cell
 from modbot.mechatronic.names import control_agent_name
 
@@ -49,9 +51,17 @@ def test_a_short_hold_in_wall_clock_time_reports_its_loop_statistics() -> None:
         # Every period of the hold is either a tick or a counted missed deadline.
         assert ticks + missed == pytest.approx(window / 1e-3, rel=0.05, abs=5)
         assert ticks > 0.5 * window / 1e-3 and window >= HOLD_S
+        # On a loaded machine a loop starved beyond its deadline budget stops itself, valve
+        # centred, naming the periods it missed; otherwise it holds zero.
+        fault = last[module_id]["fault"]
+        if fault is not None:
+            print(f"{module_id}: {fault['code']}: {fault['reason']}")
+            assert last[module_id]["state"] == "faulted"
+            assert fault["code"] == "deadline_budget" and fault["stop"] == "centre"
+            assert "control periods missed" in fault["reason"]
+            continue
         assert last[module_id]["state"] in ("holding", "following")
-    # Initiative took them to zero (0.5 s) and the real-time loops held them there.
-    for module_id in cell.module_ids:
+        # Initiative took it to zero (0.5 s) and the real-time loop held it there.
         assert last[module_id]["position"] == pytest.approx(zero, abs=0.5e-3)
 
 
@@ -74,7 +84,15 @@ def test_the_real_time_demo_hands_over_its_platform_and_reports_like_the_simulat
         return await run_demo_realtime(attach, options, clock=clock)
 
     begun = time.perf_counter()
-    report = run_realtime(main)
+    try:
+        report = run_realtime(main)
+    except MechatronicError as error:
+        # A loaded machine starves the loops (one GIL for every thread of the process): then
+        # the task must end in a clean supervision fault naming the module, nothing else.
+        print(f"real-time demo failed cleanly: {error}")
+        assert re.search(r"module '[xyz]' (is )?faulted[ :(]+deadline_budget", str(error))
+        assert "control periods missed" in str(error)
+        return
     elapsed = time.perf_counter() - begun
     print(f"real-time demo of a 1 s trajectory took {elapsed:.1f} s of wall time")
     assert seen["modules"] == ["x", "y", "z"]

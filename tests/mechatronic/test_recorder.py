@@ -48,8 +48,8 @@ def test_a_file_that_is_not_a_record_is_refused_naming_the_line(tmp_path: Path) 
         load_telemetry(bad)
     header = (
         "robot,module_id,t,reference,position,error,velocity_estimate,pressure_a,"
-        "pressure_b,valve_v,controller,state\n"
+        "pressure_b,valve_v,controller,state,fault,fault_reason,stop,gap_s\n"
     )
-    bad.write_text(header + "robot1,x,0.1,0,0,0,0,0,0,abc,ct,holding\n", encoding="utf-8")
+    bad.write_text(header + "robot1,x,0.1,0,0,0,0,0,0,abc,ct,holding,,,,0\n", encoding="utf-8")
     with pytest.raises(TelemetryError, match="line 2"):
         load_telemetry(bad)

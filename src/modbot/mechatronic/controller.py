@@ -63,6 +63,8 @@ OWN_MOVE_MIN_S = 0.5
 #: A hold this far from where the joint is (m or rad) is reached by a smooth move.
 HOLD_STEP_LIMIT = {"P": 1e-3, "R": 1e-2}
 _TRAVEL_TOLERANCE = 1e-9
+#: How many control periods a reset may take to be taken up by the loop.
+_RESET_WAIT_PERIODS = 200
 
 
 def default_zero(module_type: ModuleType) -> float:
@@ -455,20 +457,34 @@ class ModuleController(Agent):
         return {"supervision": new.model_dump()}
 
     @native_skill(doc="Clear a latched supervision fault; the joint then holds where it is")
-    def reset(self) -> dict[str, JSONValue]:
+    async def reset(self) -> dict[str, JSONValue]:
+        """Answered once the loop has taken the reset up, so a task may follow at once."""
         assert self.loop is not None and self.resource is not None
-        fault = self.loop.fault
-        snapshot = self.loop.snapshot
+        loop = self.loop
+        fault = loop.fault
+        snapshot = loop.snapshot
         position = (
             snapshot.position
             if snapshot is not None
             else self.resource.hardware.read_sensors().position
         )
         target = min(max(position, self.low), self.high)
-        command = self._command()
-        self._swap(mode="hold", trajectory=None, hold=JointReference(target),
-                   reset=command.reset + 1)
-        return {"cleared": None if fault is None else fault.as_dict(), "holding": target}
+        command = self._swap(mode="hold", trajectory=None, hold=JointReference(target),
+                             reset=self._command().reset + 1)  # fmt: skip
+        for _ in range(_RESET_WAIT_PERIODS):
+            if loop.taken_up(command):
+                break
+            await self.clock.sleep(self.runner.period_s)
+        else:
+            raise ModuleError(
+                f"module {self.module_id!r}: its control loop did not take the reset up "
+                f"within {_RESET_WAIT_PERIODS} periods (running: {self.runner.running})"
+            )
+        return {
+            "cleared": None if fault is None else fault.as_dict(),
+            "holding": target,
+            "fault": None if loop.fault is None else loop.fault.as_dict(),
+        }
 
     @native_skill(doc="Centre the valve and stop controlling (until hold or follow)")
     def stop(self) -> bool:

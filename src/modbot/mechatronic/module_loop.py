@@ -184,6 +184,10 @@ class ModuleLoop:
         """The controller the loop is stepping now."""
         return self._controller
 
+    def taken_up(self, command: LoopCommand) -> bool:
+        """Whether a tick has taken ``command`` (or a later one) up."""
+        return self._serial >= command.serial
+
     @property
     def fault(self) -> Fault | None:
         """The latched supervision fault (None while supervision is ok)."""

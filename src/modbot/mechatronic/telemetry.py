@@ -95,7 +95,8 @@ class DHEntry(BaseModel):
 
 class ModuleEntry(BaseModel):
     """A module as the leader sees it: ``connected`` (registered, not in the robot yet),
-    ``active`` (a joint of the configured robot) or ``lost`` (stopped answering)."""
+    ``active`` (a joint of the configured robot) or ``lost`` (stopped answering); ``fault``
+    is its latched supervision fault as "code: reason" ("" when none)."""
 
     model_config = _SCHEMA
 
@@ -105,6 +106,7 @@ class ModuleEntry(BaseModel):
     state: ModuleState
     host: str
     agents: list[str]
+    fault: str = ""
 
 
 class JointResult(BaseModel):
@@ -121,6 +123,7 @@ class JointResult(BaseModel):
     reached: bool = Field(description="inside its target window at the end of the settle time")
     residual_m: float = Field(description="position − target when the task ended (m or rad)")
     residual_speed: float = Field(description="estimated speed when the task ended")
+    interruption: str = Field(default="", description="a fault or sensor gap that cut it short")
 
 
 class TaskStatus(BaseModel):

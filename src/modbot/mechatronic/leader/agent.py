@@ -127,6 +127,7 @@ class CoalitionLeader(Agent):
             clock=lambda: self.clock,
             table=self.table,
             last_seen=self.last_seen,
+            latest=self.latest,
             on_progress=self._on_progress,
             lead_s=lead_s,
             settle_s=settle_s,
@@ -318,7 +319,16 @@ class CoalitionLeader(Agent):
             task=self.task,
             configuration_ms=self.configuration_ms,
             time=self.clock.now(),
+            faults=self.faults(),
         )
+
+    def faults(self) -> dict[str, str]:
+        """Each module's latched supervision fault, "code: reason", from its telemetry."""
+        return {
+            module_id: f"{sample['fault']}: {sample.get('fault_reason', '')}"
+            for module_id, sample in self.latest.items()
+            if sample.get("fault")
+        }
 
     def _publish_status(self) -> None:
         self.platform.publish(self.status_topic, self.robot_status().to_json())
@@ -336,6 +346,27 @@ class CoalitionLeader(Agent):
         await self.execution.hold_all(self.chain)
         return {"stopped": stopped}
 
+    @native_skill(doc="Reset every module's latched supervision fault; each then holds")
+    async def reset(self) -> dict[str, JSONValue]:
+        modules = [m for m in self.table.members if self.table.control_agent(m) is not None]
+        answers = await asyncio.gather(
+            *(self._request_module(m, "reset", {}) for m in modules), return_exceptions=True
+        )
+        failed = {
+            m: str(a) for m, a in zip(modules, answers, strict=True) if isinstance(a, BaseException)
+        }
+        if failed:
+            raise TaskFailed(
+                "reset failed for "
+                + "; ".join(f"module {m!r}: {reason}" for m, reason in sorted(failed.items()))
+            )
+        for module_id in modules:  # their next samples say so; do not act on the old ones
+            sample = self.latest.get(module_id)
+            if sample is not None and sample.get("fault"):
+                self.latest[module_id] = {**sample, "fault": "", "fault_reason": "", "stop": ""}
+        self._publish_status()
+        return {"modules": dict(zip(modules, answers, strict=True))}
+
     # -- tasks ------------------------------------------------------------------------------
     def _task_running(self) -> bool:
         return self._task_runner is not None and not self._task_runner.done()
@@ -351,6 +382,13 @@ class CoalitionLeader(Agent):
             raise TaskFailed(
                 f"robot {self.robot_name!r} is not ready ({self.robot_state}): {self.message}",
                 {"state": self.robot_state},
+            )
+        faults = {m: f for m, f in self.faults().items() if m in self.chain}
+        if faults:
+            module_id, fault = next(iter(faults.items()))
+            raise TaskFailed(
+                f"module {module_id!r} is faulted ({fault}); reset it first (`modbot reset`)",
+                {"module_id": module_id, "faults": faults},
             )
         return self.robot
 

@@ -28,6 +28,7 @@ SKILL_INPUTS: dict[str, dict[str, str]] = {
     "home": {},
     "stop": {},
     "status": {},
+    "reset": {},
 }
 SKILL_DOCS: dict[str, str] = {
     "move": "Move the tool point to (x, y, z), rest to rest",
@@ -35,6 +36,7 @@ SKILL_DOCS: dict[str, str] = {
     "home": "Move every joint to its module's zero position",
     "stop": "Stop the current task; every joint holds where it is",
     "status": "The robot's state, model, modules and task (RobotStatus JSON)",
+    "reset": "Clear every module's latched supervision fault; each then holds where it is",
 }
 
 
@@ -89,11 +91,12 @@ def skill_offer(
 ) -> tuple[list[SkillSpec], dict[str, JSONValue]]:
     """The composite skills and registration properties the robot offers now.
 
-    Unconfigured, a robot only offers ``status`` and ``stop``; configured, also the tasks,
+    Unconfigured, a robot only offers ``status``, ``stop`` and ``reset``; configured, also
+    the tasks,
     with its geometry, joints, modules and workspace as skill parameters.
     """
     parameters: dict[str, JSONValue] = {"robot": robot_name}
-    skills = ["status", "stop"]
+    skills = ["status", "stop", "reset"]
     if robot is not None:
         parameters.update(
             geometry=robot.geometry,
@@ -107,7 +110,7 @@ def skill_offer(
                 workspace_upper=workspace["upper"],
                 max_reach=workspace["max_reach"],
             )
-        skills = ["move", "follow", "home", "stop", "status"]
+        skills = ["move", "follow", "home", "stop", "status", "reset"]
     specs = [
         SkillSpec(name, "composite", parameters, SKILL_INPUTS[name], SKILL_DOCS[name])
         for name in skills

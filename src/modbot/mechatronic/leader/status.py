@@ -8,6 +8,7 @@ the leader's state, so the view can be built and checked without an agent.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 from modbot.mechatronic.leader.membership import MemberTable
@@ -15,8 +16,14 @@ from modbot.mechatronic.telemetry import DHEntry, ModuleEntry, RobotState, Robot
 from modbot.model import Robot
 
 
-def module_entries(table: MemberTable, chain: tuple[str, ...]) -> list[ModuleEntry]:
-    """One entry per announced or lost module, by id: lost, active (in ``chain``) or connected."""
+def module_entries(
+    table: MemberTable, chain: tuple[str, ...], faults: Mapping[str, str] | None = None
+) -> list[ModuleEntry]:
+    """One entry per announced or lost module, by id: lost, active (in ``chain``) or connected.
+
+    ``faults`` maps a module id to its latched supervision fault ("code: reason").
+    """
+    faults = faults or {}
     entries = []
     for module_id in sorted(set(table.members) | set(table.lost)):
         member = table.members.get(module_id)
@@ -35,6 +42,7 @@ def module_entries(table: MemberTable, chain: tuple[str, ...]) -> list[ModuleEnt
                 agents=[
                     a.name for a in (member.resource, member.control) if a is not None
                 ] if member else [],
+                fault=faults.get(module_id, ""),
             )
         )
     return entries
@@ -52,6 +60,7 @@ def robot_status(
     task: TaskStatus | None,
     configuration_ms: float | None,
     time: float,
+    faults: Mapping[str, str] | None = None,
 ) -> RobotStatus:
     """The status of robot ``robot_name``; ``chain`` counts only while ``robot`` is set."""
     active = chain if robot is not None else ()
@@ -65,7 +74,7 @@ def robot_status(
             for row in (robot.dh if robot else ())
         ],
         joint_limits=[(float(lo), float(hi)) for lo, hi in robot.joint_limits] if robot else [],
-        modules=module_entries(table, active),
+        modules=module_entries(table, active, faults),
         workspace=workspace,
         task=task,
         configuration_ms=configuration_ms,
