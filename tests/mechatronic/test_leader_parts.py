@@ -164,7 +164,8 @@ def _run_plan(
     async def main(clock: SimulatedClock) -> Any:
         execution = TaskExecution(
             request=modules.request, clock=lambda: clock, table=table, last_seen=last_seen,
-            latest=latest or {}, on_progress=progress.append, lead_s=0.1, settle_s=0.2, telemetry_timeout_s=0.2,
+            latest=latest or {}, on_progress=progress.append, lead_s=0.1, settle_s=0.2,
+            telemetry_timeout_s=0.2,
         )
         begun = clock.now()
         try:

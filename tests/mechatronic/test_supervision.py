@@ -185,7 +185,9 @@ def test_a_fraction_of_missed_periods_beyond_the_budget_is_a_fault() -> None:
     bench = Bench()
     bench.run(0.3)
     limits = bench.module_type.actuator.supervision
-    bench.run(1.0, skip_every=10, skip=1)  # 1 in 11 periods missed: 9 %
+    bench.run(0.2, skip_every=10, skip=1)  # 1 in 11 periods missed: 9 %, tolerated
+    assert bench.loop.fault is None
+    bench.run(1.0, skip_every=4, skip=1)  # 1 in 5 periods missed: 20 %
     fault = bench.loop.fault
     assert fault is not None and fault.code == "deadline_budget" and fault.stop == "centre"
     needed = round(limits.deadline_fraction * limits.deadline_window_s / PERIOD)

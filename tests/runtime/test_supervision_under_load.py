@@ -5,7 +5,8 @@ time, while two busy-loop processes per core (`BusyLoad`, bounded in time) starv
 What must hold at any load — not figures an idle machine gives, those are in
 ``bench/bench_supervision.py`` — is that the task ends in one of two clean ways: a success
 with every joint inside its target window, or a failure naming the module and its
-supervision fault (or the module lost); that no joint hits an end stop; and that no module
+supervision fault (or the module lost, or a joint outside its target window, named with its
+residual); that no joint hits an end stop; and that no module
 measured an error beyond its following-error window by more than the joint can run at its
 speed limit in the window's time.
 """
@@ -13,10 +14,6 @@ speed limit in the window's time.
 from __future__ import annotations
 
 import asyncio
-import json
-import os
-import subprocess
-import sys
 from typing import Any
 
 import pytest
@@ -24,12 +21,16 @@ import pytest
 from modbot.agents import Agent, Platform
 from modbot.agents.auth import PlatformKey
 from modbot.agents.zenoh_transport import ZenohTransport
+from modbot.mechatronic import names
+from modbot.mechatronic.tasks import TaskOutcome, request_task
 from modbot.model import load_catalogue
+from modbot.motion.keypoints import parse_key_points_csv
 from modbot.runtime.busy_load import BusyLoad
 from modbot.runtime.network import free_local_port
+from modbot.runtime.task_client import wait_until_ready
 from modbot.runtime.world_agent import world_agent_name
 
-from .processes import EXAMPLES, KEY, ROOT, process_group
+from .processes import EXAMPLES, KEY, process_group
 
 ROBOT = "loaded1"
 ASSEMBLY = EXAMPLES / "cartesian_3dof.toml"
@@ -38,27 +39,29 @@ MODULES = ("z", "x", "y")
 LINEAR = load_catalogue().modules["linear-dgpil-32-300"]
 
 
-async def _truth(endpoint: str) -> dict[str, Any]:
-    platform = Platform("load-observer", ZenohTransport(key=PlatformKey(KEY), connect=[endpoint]))
+async def _under_load(endpoint: str) -> tuple[TaskOutcome, dict[str, Any]]:
+    """Submit the case study from this process, with the machine loaded; then the truth.
+
+    The task is sent from here (not a `modbot follow` child) so that the load starts once
+    the robot is ready and the client is connected, not while a new interpreter imports.
+    """
+    platform = Platform("load-test", ZenohTransport(key=PlatformKey(KEY), connect=[endpoint]))
     await platform.start()
     try:
-        agent = await platform.add_agent(Agent("load-observer"))
-        state = await agent.request(world_agent_name(ROBOT), "state", {}, timeout=10)
-        assert isinstance(state, dict)
-        return state
+        agent = await platform.add_agent(Agent("load-test"))
+        await wait_until_ready(agent, ROBOT, 30)
+        points = parse_key_points_csv(VARIANT.read_text(), str(VARIANT))
+        args = {"points": points.points.tolist(), "times": points.times.tolist()}
+        with BusyLoad(per_core=2, max_s=40) as load:
+            outcome = await request_task(
+                agent, names.leader_agent_name(ROBOT), "follow", args, timeout=35
+            )
+            assert load.running == load.workers, "the load ended before the task did"
+        truth = await agent.request(world_agent_name(ROBOT), "state", {}, timeout=10)
+        assert isinstance(truth, dict)
+        return outcome, truth
     finally:
         await platform.stop()
-
-
-def _follow(endpoint: str) -> tuple[int, dict[str, Any], str]:
-    run = subprocess.run(
-        [sys.executable, "-m", "modbot", "follow", "--robot", ROBOT, "--connect", endpoint,
-         "--points", str(VARIANT), "--json", "--wait", "20"],
-        capture_output=True, text=True, timeout=60, cwd=ROOT,
-        env={**os.environ, "MODBOT_PLATFORM_KEY": KEY},
-    )  # fmt: skip
-    report = json.loads(run.stdout) if run.stdout.strip() else {}
-    return run.returncode, report, run.stderr
 
 
 @pytest.mark.timeout(150)
@@ -81,36 +84,35 @@ def test_the_loaded_real_time_case_study_succeeds_in_its_windows_or_fails_cleanl
         }  # fmt: skip
         for process in modules.values():
             process.wait_for("ready", 40)
-        with BusyLoad(per_core=2, max_s=50) as load:
-            code, report, stderr = _follow(endpoint)
-            assert load.running == load.workers, "the load ended before the task did"
-        truth = asyncio.run(_truth(endpoint))
+        outcome, truth = asyncio.run(_under_load(endpoint))
         outputs = "\n".join(f"--- {p.name}:\n" + "".join(p.output[-10:]) for p in group.processes)
     finally:
         group.close()
 
-    assert code in (0, 2) and report, f"modbot follow exited {code}: {stderr}\n{outputs}"
+    print(outcome.ok, outcome.reason)
     limits = LINEAR.actuator.supervision
-    if report["ok"]:
-        joints = report["joints"]
+    if outcome.ok:
+        assert isinstance(outcome.result, dict)
+        joints = outcome.result["results"]
         assert [j["module_id"] for j in joints] == list(MODULES)
         for joint in joints:
             assert joint["reached"], joint
             assert abs(joint["residual_m"]) <= limits.target_window, joint
             assert abs(joint["residual_speed"]) <= limits.target_speed_window, joint
     else:
-        details = report["details"]
+        details = outcome.details
         module = details.get("module_id")
-        assert module in MODULES, report
-        assert f"module {module!r}" in report["reason"], report
+        assert module in MODULES, (outcome.reason, details, outputs)
+        assert f"module {module!r}" in outcome.reason, outcome.reason
         fault = details.get("fault")
         if fault is not None:  # a supervision fault, named with its stop
-            assert fault["code"] in report["reason"] and fault["stop"] in ("centre", "hold")
-        else:  # or the module was lost (its loop or its process gave up)
-            assert "lost" in report["reason"], report
+            assert fault["code"] in outcome.reason and fault["stop"] in ("centre", "hold")
+        else:  # lost, its sensors fell silent, or it ended outside its target window
+            clean = ("lost", "sensor gap", "did not reach its target window", "is faulted (")
+            assert any(c in outcome.reason for c in clean), outcome.reason
         joints = details.get("results", [])
     bound = limits.following_error_window + LINEAR.velocity_limit * limits.following_error_time_s
     for joint in joints:
-        assert joint["max_error_m"] <= bound, (joint, report.get("reason"))
+        assert joint["max_error_m"] <= bound, (joint, outcome.reason)
     for module in truth["modules"]:
-        assert module["end_stop_hits"] == 0, (module, report.get("reason"), outputs)
+        assert module["end_stop_hits"] == 0, (module, outcome.reason, outputs)

@@ -223,7 +223,7 @@ class ModuleLoop:
             volts = centre_v
             supervisor.observe(
                 t, position=reading.position, sample_time=reading.time,
-                reference=reading.position, velocity=0.0, valve_v=centre_v, controlling=False,
+                reference=reading.position, valve_v=centre_v, controlling=False,
             )
         else:
             if self._was_stopped:
@@ -235,8 +235,7 @@ class ModuleLoop:
             volts = controller.step(reference, measurement, self.period_s)
             found = supervisor.observe(
                 t, position=reading.position, sample_time=reading.time,
-                reference=reference.position, velocity=controller.estimator.velocity,
-                valve_v=volts, controlling=True,
+                reference=reference.position, valve_v=volts, controlling=True,
             )
             if found is not None:
                 self._on_fault(found, reading.position)

@@ -107,6 +107,8 @@ class Supervisor:
         self._last_position: float | None = None
         self._last_sample_time = 0.0
         self._still_since: float | None = None
+        #: Speed between the last two distinct samples, on the sampler's own clock.
+        self._sample_speed = 0.0
 
     @property
     def state(self) -> SupervisionState:
@@ -153,7 +155,6 @@ class Supervisor:
         position: float,
         sample_time: float,
         reference: float,
-        velocity: float,
         valve_v: float,
         controlling: bool,
     ) -> Fault | None:
@@ -172,7 +173,7 @@ class Supervisor:
             found = (
                 self._deadlines(t)
                 or self._following(t, reference, position)
-                or self._end_approach(t, position, velocity)
+                or self._end_approach(t, position, self._sample_speed)
                 or self._frozen(t, position, valve_v)
             )
         else:
@@ -233,7 +234,12 @@ class Supervisor:
         )
 
     def _end_approach(self, t: float, position: float, velocity: float) -> Fault | None:
-        """Speed toward the nearer end above the braking curve into the cushioning zone."""
+        """Speed toward the nearer end above the braking curve into the cushioning zone.
+
+        The speed is taken between the last two samples on the sampler's clock, not from
+        the controller's estimator: a loaded transport delivers samples in bursts, and an
+        estimator fed a burst sees a speed the joint never had.
+        """
         travel, limits = self.travel, self.limits
         if velocity > 0:
             end, to_zone = "upper", travel.high - travel.cushioning_length - position
@@ -301,6 +307,8 @@ class Supervisor:
             return None
         step = abs(position - previous)
         elapsed = max(sample_time - previous_time, 0.0)
+        if elapsed > 0:
+            self._sample_speed = (position - previous) / elapsed
         allowed = self.limits.jump_speed * elapsed + _COUNTS_SLACK * travel.resolution
         if step <= allowed:
             return None

@@ -7,7 +7,8 @@ platform's loop and awaits the result from wherever the request is being served.
 
 Routes: ``GET /`` the page; ``GET /api/snapshot``; ``POST /api/task/check`` (every
 key-point row against the workspace); ``POST /api/task/run`` (checked again, sent to the
-leader only when every row is inside); ``POST /api/task/stop``, ``/api/task/home``;
+leader only when every row is inside); ``POST /api/task/stop``, ``/api/task/home``,
+``/api/task/reset`` (clears the modules' supervision faults);
 ``GET /api/modules/{id}/control``; ``POST /api/modules/{id}/gains``,
 ``/api/modules/{id}/controller``; ``GET /api/messages``; ``WS /ws``.
 """
@@ -155,7 +156,7 @@ def create_app(dashboard: Dashboard) -> FastAPI:
 
     @app.post("/api/task/{action}")
     async def leader_action(action: str) -> dict[str, Any]:
-        if action not in ("stop", "home"):
+        if action not in ("stop", "home", "reset"):
             raise HTTPException(404, detail={"reason": f"no task action {action!r}"})
         try:
             result = await dashboard.call(lambda: agent.ask_leader(action))

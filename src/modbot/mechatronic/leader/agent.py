@@ -319,13 +319,17 @@ class CoalitionLeader(Agent):
             task=self.task,
             configuration_ms=self.configuration_ms,
             time=self.clock.now(),
-            faults=self.faults(),
+            faults={m: f"{f['code']}: {f['reason']}" for m, f in self.faults().items()},
         )
 
-    def faults(self) -> dict[str, str]:
-        """Each module's latched supervision fault, "code: reason", from its telemetry."""
+    def faults(self) -> dict[str, dict[str, JSONValue]]:
+        """Each module's latched supervision fault {code, reason, stop}, from its telemetry."""
         return {
-            module_id: f"{sample['fault']}: {sample.get('fault_reason', '')}"
+            module_id: {
+                "code": sample["fault"],
+                "reason": sample.get("fault_reason", ""),
+                "stop": sample.get("stop", ""),
+            }
             for module_id, sample in self.latest.items()
             if sample.get("fault")
         }
@@ -387,8 +391,9 @@ class CoalitionLeader(Agent):
         if faults:
             module_id, fault = next(iter(faults.items()))
             raise TaskFailed(
-                f"module {module_id!r} is faulted ({fault}); reset it first (`modbot reset`)",
-                {"module_id": module_id, "faults": faults},
+                f"module {module_id!r} is faulted ({fault['code']}: {fault['reason']}); reset "
+                "it first (`modbot reset`)",
+                {"module_id": module_id, "fault": fault, "faults": faults},
             )
         return self.robot
 
