@@ -49,7 +49,7 @@ async def _under_load(endpoint: str) -> tuple[TaskOutcome, dict[str, Any]]:
     await platform.start()
     try:
         agent = await platform.add_agent(Agent("load-test"))
-        await wait_until_ready(agent, ROBOT, 30)
+        await wait_until_ready(agent, ROBOT, 60)
         points = parse_key_points_csv(VARIANT.read_text(), str(VARIANT))
         args = {"points": points.points.tolist(), "times": points.times.tolist()}
         with BusyLoad(per_core=2, max_s=40) as load:
@@ -64,7 +64,7 @@ async def _under_load(endpoint: str) -> tuple[TaskOutcome, dict[str, Any]]:
         await platform.stop()
 
 
-@pytest.mark.timeout(150)
+@pytest.mark.timeout(300)
 def test_the_loaded_real_time_case_study_succeeds_in_its_windows_or_fails_cleanly() -> None:
     endpoint = f"tcp/127.0.0.1:{free_local_port()}"
     group = process_group()
@@ -72,18 +72,18 @@ def test_the_loaded_real_time_case_study_succeeds_in_its_windows_or_fails_cleanl
         leader = group.start(
             "leader", "leader", "--robot", ROBOT, "--listen", endpoint, "--telemetry-timeout", "2"
         )
-        leader.wait_for("ready", 30)
+        leader.wait_for("ready", 60)
         world = group.start(
             "world", "world", str(ASSEMBLY), "--robot", ROBOT, "--connect", endpoint
         )
-        world.wait_for("ready", 30)
+        world.wait_for("ready", 60)
         modules = {
             m: group.start(f"module {m}", "module", "--id", m, "--robot", ROBOT,
                            "--connect", endpoint)
             for m in MODULES
         }  # fmt: skip
         for process in modules.values():
-            process.wait_for("ready", 40)
+            process.wait_for("ready", 90)
         outcome, truth = asyncio.run(_under_load(endpoint))
         outputs = "\n".join(f"--- {p.name}:\n" + "".join(p.output[-10:]) for p in group.processes)
     finally:

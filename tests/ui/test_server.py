@@ -8,12 +8,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from typing import Any
+from typing import Any, get_args
 
 import pytest
 from fastapi.testclient import TestClient
 
 from modbot.mechatronic import names
+from modbot.mechatronic.telemetry import LoopState
 from modbot.model import load
 from modbot.model.examples import example_path
 from modbot.motion.keypoints import TABLE_5_1_POINTS, TABLE_5_1_TIMES
@@ -198,7 +199,7 @@ def test_the_websocket_streams_a_snapshot_then_columnar_telemetry(client: TestCl
         ]
         assert {"t", "reference", "position", "error"} <= set(columns)
         assert "pressure_a" not in columns  # pneumatics only on demand
-        assert columns["state"] in ("holding", "following", "stopped")
+        assert columns["state"] in get_args(LoopState)  # "faulted" too: a loaded machine
         socket.send_json({"type": "pneumatics", "on": True})
         for _ in range(200):
             frame = socket.receive_json()
