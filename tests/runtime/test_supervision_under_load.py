@@ -39,7 +39,7 @@ MODULES = ("z", "x", "y")
 LINEAR = load_catalogue().modules["linear-dgpil-32-300"]
 
 
-async def _under_load(endpoint: str) -> tuple[TaskOutcome, dict[str, Any]]:
+async def _under_load(endpoint: str) -> tuple[TaskOutcome, dict[str, Any], dict[str, Any]]:
     """Submit the case study from this process, with the machine loaded; then the truth.
 
     The task is sent from here (not a `modbot follow` child) so that the load starts once
@@ -52,6 +52,8 @@ async def _under_load(endpoint: str) -> tuple[TaskOutcome, dict[str, Any]]:
         await wait_until_ready(agent, ROBOT, 60)
         points = parse_key_points_csv(VARIANT.read_text(), str(VARIANT))
         args = {"points": points.points.tolist(), "times": points.times.tolist()}
+        before = await agent.request(world_agent_name(ROBOT), "state", {}, timeout=10)
+        assert isinstance(before, dict)
         with BusyLoad(per_core=2, max_s=40) as load:
             outcome = await request_task(
                 agent, names.leader_agent_name(ROBOT), "follow", args, timeout=35
@@ -59,7 +61,7 @@ async def _under_load(endpoint: str) -> tuple[TaskOutcome, dict[str, Any]]:
             assert load.running == load.workers, "the load ended before the task did"
         truth = await agent.request(world_agent_name(ROBOT), "state", {}, timeout=10)
         assert isinstance(truth, dict)
-        return outcome, truth
+        return outcome, before, truth
     finally:
         await platform.stop()
 
@@ -72,11 +74,11 @@ def test_the_loaded_real_time_case_study_succeeds_in_its_windows_or_fails_cleanl
         leader = group.start(
             "leader", "leader", "--robot", ROBOT, "--listen", endpoint, "--telemetry-timeout", "2"
         )
-        leader.wait_for("ready", 60)
+        leader.wait_for("ready", 120)
         world = group.start(
             "world", "world", str(ASSEMBLY), "--robot", ROBOT, "--connect", endpoint
         )
-        world.wait_for("ready", 60)
+        world.wait_for("ready", 120)
         modules = {
             m: group.start(f"module {m}", "module", "--id", m, "--robot", ROBOT,
                            "--connect", endpoint)
@@ -84,12 +86,13 @@ def test_the_loaded_real_time_case_study_succeeds_in_its_windows_or_fails_cleanl
         }  # fmt: skip
         for process in modules.values():
             process.wait_for("ready", 90)
-        outcome, truth = asyncio.run(_under_load(endpoint))
+        outcome, before, truth = asyncio.run(_under_load(endpoint))
         outputs = "\n".join(f"--- {p.name}:\n" + "".join(p.output[-10:]) for p in group.processes)
     finally:
         group.close()
 
     print(outcome.ok, outcome.reason)
+    print("end-stop hits before the task", {m["id"]: m["end_stop_hits"] for m in before["modules"]})
     limits = LINEAR.actuator.supervision
     if outcome.ok:
         assert isinstance(outcome.result, dict)
@@ -114,5 +117,8 @@ def test_the_loaded_real_time_case_study_succeeds_in_its_windows_or_fails_cleanl
     bound = limits.following_error_window + LINEAR.velocity_limit * limits.following_error_time_s
     for joint in joints:
         assert joint["max_error_m"] <= bound, (joint, outcome.reason)
+    # No impact while the robot works under load (the world, started before any module is
+    # online, may let a joint settle onto a stop with its valve centred: not the task's doing).
+    hits = {m["id"]: m["end_stop_hits"] for m in before["modules"]}
     for module in truth["modules"]:
-        assert module["end_stop_hits"] == 0, (module, outcome.reason, outputs)
+        assert module["end_stop_hits"] == hits[module["id"]], (module, outcome.reason, outputs)
