@@ -90,17 +90,17 @@ def one_run(loaded: bool) -> dict[str, Any]:
         leader = group.start(
             "leader", "leader", "--robot", ROBOT, "--listen", endpoint, "--telemetry-timeout", "2"
         )
-        leader.wait_for("ready", 60)
+        leader.wait_for("ready", 120)
         world = group.start("world", "world", str(ASSEMBLY), "--robot", ROBOT, "--connect",
                             endpoint)  # fmt: skip
-        world.wait_for("ready", 60)
+        world.wait_for("ready", 120)
         modules = [
             group.start(f"module {m}", "module", "--id", m, "--robot", ROBOT, "--connect",
                         endpoint)
             for m in MODULES
         ]  # fmt: skip
         for process in modules:
-            process.wait_for("ready", 60)
+            process.wait_for("ready", 120)
         load_before = os.getloadavg()[0]
         if loaded:
             with BusyLoad(per_core=2, max_s=90):
