@@ -15,6 +15,19 @@ from modbot.model.transforms import Matrix, matrix_rpy
 if TYPE_CHECKING:
     from modbot.model.robot import Robot
 
+#: The URDF's root link (the base frame) and the tool centre point's link.
+BASE_LINK = "base_link"
+TOOL_LINK = "tool"
+
+
+def joint_name(index: int, module_id: str) -> str:
+    """The URDF name of the joint at 0-based ``index``, driven by module ``module_id``.
+
+    Tools that pair joint states with the URDF (RViz, Foxglove) match on this name, so the
+    recordings and the ROS bridge take it from here too.
+    """
+    return f"joint{index + 1}_{module_id}"
+
 
 def _origin(transform: Matrix) -> str:
     x, y, z = (float(v) for v in transform[:3, 3])
@@ -38,16 +51,16 @@ def robot_to_urdf(robot: Robot) -> str:
     lines = [
         '<?xml version="1.0"?>',
         f"<robot name={quoteattr(robot.name)}>",
-        '  <link name="base_link"/>',
+        f"  <link name={quoteattr(BASE_LINK)}/>",
     ]
-    parent = "base_link"
+    parent = BASE_LINK
     for index, link in enumerate(robot.links):
         kind = "prismatic" if link.joint == "P" else "revolute"
         low, high = link.limits
         lines += [
             f"  <link name={quoteattr(link.name)}>{_inertial(link.mass, link.com, link.inertia)}"
             "</link>",
-            f'  <joint name="joint{index + 1}_{link.module_id}" type="{kind}">',
+            f"  <joint name={quoteattr(joint_name(index, link.module_id))} type={quoteattr(kind)}>",
             f"    <parent link={quoteattr(parent)}/><child link={quoteattr(link.name)}/>",
             f"    {_origin(link.parent_to_joint)}",
             '    <axis xyz="0 0 1"/>',
@@ -59,9 +72,10 @@ def robot_to_urdf(robot: Robot) -> str:
         parent = link.name
     tool = robot.tool_link
     lines += [
-        f'  <link name="tool">{_inertial(tool.mass, tool.com, tool.inertia)}</link>',
+        f"  <link name={quoteattr(TOOL_LINK)}>"
+        f"{_inertial(tool.mass, tool.com, tool.inertia)}</link>",
         '  <joint name="tool_joint" type="fixed">',
-        f'    <parent link={quoteattr(parent)}/><child link="tool"/>',
+        f"    <parent link={quoteattr(parent)}/><child link={quoteattr(TOOL_LINK)}/>",
         f"    {_origin(tool.parent_to_tool)}",
         "  </joint>",
         "</robot>",
