@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 from pathlib import Path
 
@@ -40,8 +41,12 @@ def test_skip_rejected_runs_the_other_points(capsys: pytest.CaptureFixture[str])
 
 def test_the_variant_runs_and_plots(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     points = str(EXAMPLES / "case_study_variant.csv")
-    status, report = run_json(capsys, "--points", points, "--plot", str(tmp_path))
+    recording = tmp_path / "run.mcap"
+    status, report = run_json(
+        capsys, "--points", points, "--plot", str(tmp_path), "--record", str(recording)
+    )
     assert status == 0
+    _check_the_recording(recording, report)
     assert report["controller"] == "ct" and report["rejected_points"] == []
     assert report["mismatch"] == {"payload_kg": 0.5, "friction_scale": 1.2}
     for joint in report["joints"]:
@@ -49,6 +54,34 @@ def test_the_variant_runs_and_plots(capsys: pytest.CaptureFixture[str], tmp_path
     pngs = sorted(tmp_path.glob("*.png"))
     assert len(pngs) == 6
     assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)
+
+
+def _check_the_recording(path: Path, report: dict) -> None:  # type: ignore[type-arg]
+    """The MCAP holds every joint at 100 Hz through lead, plan and settling, with events."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    (written,) = report["recordings"]
+    states: dict[str, list[int]] = {}
+    events = []
+    with path.open("rb") as file:
+        reader = make_reader(file, decoder_factories=[DecoderFactory()])
+        for _, channel, message, decoded in reader.iter_decoded_messages(
+            topics=["/joint_states", "/rosout"]
+        ):
+            if channel.topic == "/rosout":
+                events.append(decoded.msg)
+                continue
+            (name,) = decoded.name
+            states.setdefault(name, []).append(message.log_time)
+    assert sorted(states) == ["joint1_z", "joint2_x", "joint3_y"]
+    assert sum(len(v) for v in states.values()) == written["rows"]
+    duration = 0.5 + report["duration_s"] + report["settle_s"]  # lead, plan, settling
+    for stamps in states.values():
+        assert len(stamps) == pytest.approx(duration * 100, abs=1)
+        assert {b - a for a, b in itertools.pairwise(stamps)} == {10_000_000}
+    assert events.count("module z loop following (ct)") == 1
+    assert events.count("module z loop holding (ct)") == 2  # before and after the plan
 
 
 def test_a_noisy_run_is_reproducible_from_its_seed(capsys: pytest.CaptureFixture[str]) -> None:

@@ -16,6 +16,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from modbot.cli.recording import add_record_arguments, recordings
 from modbot.cli.report import print_joint_errors
 
 
@@ -35,6 +36,7 @@ def register(subparsers: Any) -> None:
     parser.add_argument(
         "--out", metavar="DIR", default="out/demo", help="figures and telemetry (default out/demo)"
     )
+    add_record_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--ui", action="store_true",
                         help="run the robot in real time and serve the web dashboard until stopped")
@@ -44,10 +46,11 @@ def register(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    records = recordings(args)
     if args.ui:
         from modbot.ui.live import serve_demo
 
-        return serve_demo(args.host, args.port, controller=args.controller)
+        return serve_demo(args.host, args.port, controller=args.controller, recordings=records)
     from modbot.mechatronic.demo import DemoOptions, run_demo
 
     options = DemoOptions(
@@ -55,6 +58,7 @@ def run(args: argparse.Namespace) -> int:
         controller=args.controller,
         seed=args.seed,
         out=Path(args.out),
+        recordings=records,
     )
     report = run_demo(options)
     if args.json:
@@ -106,5 +110,7 @@ def _print(report: dict[str, Any]) -> None:
     telemetry = report.get("telemetry")
     if telemetry:
         print(f"wrote {telemetry['path']} ({telemetry['rows']} samples)")
+    for recording in report.get("recordings", []):
+        print(f"wrote {recording['path']} ({recording['rows']} samples)")
     for path in report.get("plots", []):
         print(f"wrote {path}")

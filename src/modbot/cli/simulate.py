@@ -17,6 +17,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from modbot.cli.recording import add_record_arguments, recordings
 from modbot.cli.report import print_joint_errors
 
 DEFAULT_PAYLOAD_KG = 0.5
@@ -81,6 +82,7 @@ def register(subparsers: Any) -> None:
     )
     parser.add_argument("--seed", type=int, help="switch on sensor noise with this seed")
     parser.add_argument("--plot", metavar="DIR", help="write PNG figures per joint into DIR")
+    add_record_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run)
 
@@ -110,6 +112,7 @@ def run(args: argparse.Namespace) -> int:
 
     if not (math.isfinite(args.settle) and args.settle >= 0):
         raise TrajectoryError(f"--settle must be ≥ 0 s, got {args.settle}")
+    records = recordings(args)
     robot = load(args.file)
     if args.points is None:
         key_points = table_5_1()
@@ -156,8 +159,29 @@ def run(args: argparse.Namespace) -> int:
     )
     if args.plot:
         report["plots"] = _plots(args.plot, plan, result, robot, args.controller)
+    report["recordings"] = [
+        _record(path, format, robot, result, args.controller) for path, format in records
+    ]
     _print(report, args.json, refused=False)
     return 0
+
+
+def _record(path: Path, format: str, robot: Any, result: Any, controller: str) -> dict[str, Any]:
+    """Write the run as its modules' telemetry would be (100 Hz) to one recording."""
+    from modbot.mechatronic.recorder import simulation_samples
+    from modbot.ros.recording import open_recording
+
+    samples = simulation_samples(
+        result, [m.id for m in robot.modules], robot=robot.name, controller=controller
+    )
+    sink = open_recording(path, robot, format)
+    try:
+        second = 100 * robot.n  # one second of samples per batch: durable as it goes
+        for begin in range(0, len(samples), second):
+            sink.write_samples(samples[begin:begin + second])
+    finally:
+        sink.close()
+    return {"path": str(path), "rows": len(samples)}
 
 
 def _plots(directory: str, plan: Any, result: Any, robot: Any, controller: str) -> list[str]:
@@ -201,3 +225,5 @@ def _print(report: dict[str, Any], as_json: bool, refused: bool) -> None:
     print_joint_errors(report["joints"])
     for path in report.get("plots", []):
         print(f"wrote {path}")
+    for recording in report["recordings"]:
+        print(f"wrote {recording['path']} ({recording['rows']} samples)")

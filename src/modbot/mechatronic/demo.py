@@ -56,6 +56,8 @@ class DemoOptions:
     friction_scale: float = 1.2
     out: Path | None = DEFAULT_OUT
     plots: bool = True
+    #: Further recordings of the run: (path, format), format one of csv, mcap, rosbag2.
+    recordings: tuple[tuple[Path, str], ...] = ()
 
 
 def variant_points(path: Path | None = None) -> KeyPoints:
@@ -86,6 +88,7 @@ async def _case_study(
     if options.out is not None:
         recorder = TelemetryRecorder(platform, options.out / TELEMETRY_FILE)
         await recorder.start()
+    extra = await start_recordings(platform, example_path(options.example), options.recordings)
     cell = SimulatedCell(
         load_assembly(example_path(options.example)),
         payload_kg=options.payload_kg,
@@ -110,6 +113,9 @@ async def _case_study(
         await handle.stop()
         if recorder is not None:
             rows = await recorder.stop()
+        report["recordings"] = [
+            {"path": str(r.path), "rows": await r.stop(), "dropped": r.dropped} for r in extra
+        ]
         await platform.stop()
     if recorder is not None:
         report["telemetry"] = {"path": str(recorder.path), "rows": rows,
@@ -119,6 +125,24 @@ async def _case_study(
         if options.plots:
             report["plots"] = _plots(report, samples, options)
     return report
+
+
+async def start_recordings(
+    platform: Platform, assembly: Path, recordings: tuple[tuple[Path, str], ...]
+) -> list[TelemetryRecorder]:
+    """Start one recorder per (path, format) on ``platform`` for the assembly's robot."""
+    if not recordings:
+        return []
+    from modbot.model import load
+    from modbot.ros.recording import open_recording
+
+    robot = load(assembly)
+    started = []
+    for path, format in recordings:
+        recorder = TelemetryRecorder(platform, open_recording(path, robot, format))
+        await recorder.start()
+        started.append(recorder)
+    return started
 
 
 def _add_peak_valve(report: dict[str, Any], samples: list[Any], cell: SimulatedCell) -> None:
@@ -201,7 +225,8 @@ def _plots(report: dict[str, Any], samples: list[Any], options: DemoOptions) -> 
     count = min(len(v) for v in by_module.values())
     columns = {
         name: np.array([[getattr(by_module[m][k], name) for m in ids] for k in range(count)])
-        for name in ("t", "reference", "position", "valve_v")
+        for name in ("t", "reference", "position", "valve_v", "velocity_estimate",
+                     "pressure_a", "pressure_b")
     }
     time_column = columns["t"][:, 0]
     record = ClosedLoopRecord(
@@ -210,6 +235,9 @@ def _plots(report: dict[str, Any], samples: list[Any], options: DemoOptions) -> 
         position=columns["position"],
         measured=columns["position"],
         command=columns["valve_v"],
+        velocity=columns["velocity_estimate"],
+        pressure_a=columns["pressure_a"],
+        pressure_b=columns["pressure_b"],
     )
     start = float(report["variant_start_s"])
     result = SimulationResult(record, start, start + float(report["duration_s"]), ())

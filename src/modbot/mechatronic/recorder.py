@@ -21,13 +21,16 @@ import io
 import logging
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import IO, Any, Protocol
+from typing import IO, TYPE_CHECKING, Any, Protocol
 
 from modbot.agents import Platform
 from modbot.agents.topics import TopicSubscription
 from modbot.mechatronic import names
 from modbot.mechatronic.errors import TelemetryError
 from modbot.mechatronic.telemetry import TELEMETRY_FIELDS, RobotStatus, TelemetrySample
+
+if TYPE_CHECKING:
+    from modbot.motion.simulation import SimulationResult
 
 _TEXT_FIELDS = {"robot", "module_id", "controller", "state"}
 _log = logging.getLogger(__name__)
@@ -205,4 +208,39 @@ def load_telemetry(path: str | Path) -> list[TelemetrySample]:
             samples.append(TelemetrySample.from_json(values))
         except TelemetryError as error:
             raise TelemetryError(f"{file} line {line}: {error}") from None
+    return samples
+
+
+def simulation_samples(
+    result: SimulationResult,
+    module_ids: Sequence[str],
+    *,
+    robot: str,
+    controller: str,
+    period_s: float = 0.01,
+) -> list[TelemetrySample]:
+    """An offline simulation (`modbot simulate`) as the telemetry its modules would stream.
+
+    One sample per module every ``period_s`` (the modules' 100 Hz by default), in time
+    order, so the simulation records to the same formats as a run of the robot's agents.
+    The loop is ``following`` between the plan's start and end and ``holding`` otherwise;
+    the velocity is the world's (there is no module estimator offline).
+    """
+    record = result.record
+    dt = float(record.time[1] - record.time[0]) if len(record.time) > 1 else period_s
+    step = max(1, round(period_s / dt))
+    samples = []
+    start, end = result.trajectory_start_s, result.trajectory_end_s
+    for k in range(0, len(record.time), step):
+        t = float(record.time[k])
+        state = "following" if start <= t <= end else "holding"
+        for j, module_id in enumerate(module_ids):
+            position, reference = float(record.position[k, j]), float(record.reference[k, j])
+            samples.append(TelemetrySample(
+                robot=robot, module_id=module_id, t=t, reference=reference, position=position,
+                error=position - reference, velocity_estimate=float(record.velocity[k, j]),
+                pressure_a=float(record.pressure_a[k, j]),
+                pressure_b=float(record.pressure_b[k, j]),
+                valve_v=float(record.command[k, j]), controller=controller, state=state,
+            ))
     return samples

@@ -84,13 +84,20 @@ class JointLoop:
 
 @dataclass(frozen=True)
 class ClosedLoopRecord:
-    """What happened, tick by tick: rows are ticks, columns joints (SI units, volts)."""
+    """What happened, tick by tick: rows are ticks, columns joints (SI units, volts).
+
+    ``velocity`` is the world's true joint velocity, ``pressure_a``/``pressure_b`` the
+    chambers' measured gauge pressures (Pa): what a telemetry record of the run holds.
+    """
 
     time: np.ndarray
     reference: np.ndarray
     position: np.ndarray
     measured: np.ndarray
     command: np.ndarray
+    velocity: np.ndarray
+    pressure_a: np.ndarray
+    pressure_b: np.ndarray
 
 
 class ClosedLoop:
@@ -140,15 +147,21 @@ class ClosedLoop:
             position=np.empty((ticks, n)),
             measured=np.empty((ticks, n)),
             command=np.empty((ticks, n)),
+            velocity=np.empty((ticks, n)),
+            pressure_a=np.empty((ticks, n)),
+            pressure_b=np.empty((ticks, n)),
         )
         for k in range(ticks):
             t = self.time
             record.time[k] = t
-            true_position, _ = self.world.joint_state()
+            true_position, true_velocity = self.world.joint_state()
             record.position[k] = true_position
+            record.velocity[k] = true_velocity
             record.command[k] = self.step()
             assert self.last_reading is not None
             record.measured[k] = self.last_reading.position
+            record.pressure_a[k] = self.last_reading.pressure_a
+            record.pressure_b[k] = self.last_reading.pressure_b
             for j, loop in enumerate(self.loops):
                 record.reference[k, j] = loop.last_reference.position
         return record

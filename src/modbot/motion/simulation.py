@@ -8,6 +8,7 @@ joint positions against the reference, not on the quantised readings the control
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -150,4 +151,4 @@ def simulate_plan(
 
 
 def _fields(record: ClosedLoopRecord) -> tuple[np.ndarray, ...]:
-    return (record.time, record.reference, record.position, record.measured, record.command)
+    return tuple(getattr(record, f.name) for f in dataclasses.fields(record))

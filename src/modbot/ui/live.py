@@ -127,9 +127,19 @@ async def run_live_demo(
     controller: str = "ct",
     on_ready: Callable[[str], None] | None = None,
     stop: asyncio.Event | None = None,
+    recordings: tuple[tuple[Path, str], ...] = (),
 ) -> None:
-    """Run the robot in real time and serve the dashboard until ``stop`` is set (or Ctrl-C)."""
+    """Run the robot in real time and serve the dashboard until ``stop`` is set (or Ctrl-C).
+
+    ``recordings`` ((path, format) pairs) record the telemetry while it runs; each file is
+    readable up to the last sample if the process is killed.
+    """
+    from modbot.mechatronic.demo import start_recordings
+
     robot = await start_live_robot(WallClock(), assembly=assembly, controller=controller)
+    recorders = await start_recordings(
+        robot.platform, Path(assembly or example_path("cartesian_3dof")), recordings
+    )
     server = DashboardServer(
         robot.platform, recogniser=robot.recogniser, host=host, port=port, bench=robot.bench
     )
@@ -145,15 +155,23 @@ async def run_live_demo(
             task.cancel()
     finally:
         await server.stop()
+        for recorder in recorders:
+            await recorder.stop()
         await robot.stop()
 
 
-def serve_demo(host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, controller: str = "ct") -> int:
+def serve_demo(
+    host: str = DEFAULT_HOST,
+    port: int = DEFAULT_PORT,
+    controller: str = "ct",
+    recordings: tuple[tuple[Path, str], ...] = (),
+) -> int:
     """`modbot demo --ui`: print the dashboard's URL, serve until Ctrl-C; exit status 0."""
 
     def announce(url: str) -> None:
         print(f"modbot demo: the case study runs in real time; dashboard on {url} "
               "(Ctrl-C stops)", flush=True)
 
-    asyncio.run(run_live_demo(host=host, port=port, controller=controller, on_ready=announce))
+    asyncio.run(run_live_demo(host=host, port=port, controller=controller, on_ready=announce,
+                              recordings=recordings))
     return 0
