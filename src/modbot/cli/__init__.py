@@ -18,7 +18,8 @@ from modbot.errors import ModbotError
 
 # Subcommand modules under modbot.cli, in the order `modbot --help` lists them.
 _COMMAND_MODULES: tuple[str, ...] = (
-    "demo", "inspect", "simulate", "world", "module", "leader", "follow", "agents", "serve"
+    "demo", "inspect", "simulate", "world", "module", "leader", "follow", "agents", "serve",
+    "ros",
 )
 
 
