@@ -42,9 +42,11 @@ class Transform:
 
 
 def _quaternion(rotation: np.ndarray) -> tuple[float, float, float, float]:
-    from scipy.spatial.transform import Rotation
+    # pinocchio's (Eigen's) conversion: ~8 µs, where scipy's Rotation takes ~0.3 ms, which
+    # at four edges per 100 Hz cycle was most of the bridge's CPU
+    import pinocchio
 
-    x, y, z, w = Rotation.from_matrix(rotation).as_quat()
+    x, y, z, w = pinocchio.Quaternion(np.ascontiguousarray(rotation)).coeffs()
     return float(x), float(y), float(z), float(w)
 
 
