@@ -10,6 +10,7 @@ the robot when it succeeds), one outside is refused naming the joint.
 from __future__ import annotations
 
 import itertools
+import re
 import json
 import os
 import signal
@@ -106,3 +107,24 @@ def test_a_trajectory_names_the_joint_that_is_wrong() -> None:
     for joints, trajectory, message in cases:
         with pytest.raises(BridgeError, match=message):
             trajectory_key_points(mapping, joints, trajectory)
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["ros", "--simulate", "--domain", "300"], "--domain must be a ROS domain id 0..232"),
+        (["ros", "--simulate", "--command-topic", "cmd"], "--command-topic 'cmd': expected"),
+        (["ros"], "--assembly FILE is needed"),
+        (["demo", "--record", "run.bag"], r"suffix '\.bag' names no format"),
+        (["simulate", "x.toml", "--record", "run.txt"], r"suffix '\.txt' names no format"),
+    ],
+)
+def test_bad_options_fail_in_one_line_before_anything_runs(
+    args: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from modbot.cli import main
+
+    assert main(args) == 2
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1
+    assert re.search(message, error), error
