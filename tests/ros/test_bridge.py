@@ -10,9 +10,9 @@ the robot when it succeeds), one outside is refused naming the joint.
 from __future__ import annotations
 
 import itertools
-import re
 import json
 import os
+import re
 import signal
 import subprocess
 import sys

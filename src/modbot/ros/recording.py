@@ -26,7 +26,7 @@ from modbot.mechatronic.recorder import CsvSink, RecordingSink
 from modbot.mechatronic.telemetry import RobotStatus, TelemetrySample
 from modbot.ros.errors import RecordingError
 from modbot.ros.mapping import RobotMapping
-from modbot.ros.messages import TYPESTORE, MessageBuilder, Stamped
+from modbot.ros.messages import TYPESTORE, MessageBuilder, Stamped, nanoseconds
 
 if TYPE_CHECKING:
     from modbot.model.robot import Robot
@@ -73,7 +73,7 @@ class _RosSink(ABC):
     def write_samples(self, samples: Sequence[TelemetrySample]) -> None:
         out: list[Stamped] = []
         if not self._described and samples:
-            out.append(self.builder.description(round(samples[0].t * 1e9)))
+            out.append(self.builder.description(nanoseconds(samples[0].t)))
             self._described = True
         for sample in samples:
             out += self.builder.sample(sample)
