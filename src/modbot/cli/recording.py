@@ -29,6 +29,8 @@ def add_record_arguments(parser: argparse.ArgumentParser) -> None:
 
 def recordings(args: argparse.Namespace) -> tuple[tuple[Path, str], ...]:
     """Each ``--record`` path with its format, checked (a clear error before the run)."""
+    if not args.record:
+        return ()  # no recording: leave the MCAP/rosbag2 libraries unloaded
     from modbot.ros.recording import recording_format
 
     return tuple(

@@ -20,7 +20,7 @@ from modbot.cli.observer import add_observer_arguments, observer_key, observer_t
 
 def register(subparsers: Any) -> None:
     from modbot.mechatronic.names import DEFAULT_ROBOT
-    from modbot.ros.bridge import DEFAULT_COMMAND_TOPIC, DEFAULT_STATUS_TOPIC
+    from modbot.ros.topics import DEFAULT_COMMAND_TOPIC, DEFAULT_STATUS_TOPIC
 
     parser = subparsers.add_parser(
         "ros",

@@ -40,13 +40,12 @@ from modbot.ros import dds
 from modbot.ros.errors import BridgeError
 from modbot.ros.mapping import RobotMapping, ToolFrames, Transform
 from modbot.ros.messages import nanoseconds
+from modbot.ros.topics import DEFAULT_COMMAND_TOPIC, DEFAULT_STATUS_TOPIC
 
 if TYPE_CHECKING:
     from modbot.model.robot import Robot
 
 _log = logging.getLogger(__name__)
-DEFAULT_COMMAND_TOPIC = "/modbot/joint_trajectory"
-DEFAULT_STATUS_TOPIC = "/modbot/trajectory_status"
 _COMMAND_POLL_S = 0.02
 
 
