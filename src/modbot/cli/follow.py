@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 from typing import Any
 
 from modbot.cli.world import add_network_arguments, network_options
@@ -47,15 +46,13 @@ def register(subparsers: Any) -> None:
 
 
 def _key_points(path: str | None) -> Any:
+    from modbot.files import CSV_LIMIT_BYTES, read_text
     from modbot.motion import TrajectoryError
     from modbot.motion.keypoints import parse_key_points_csv, table_5_1
 
     if path is None:
         return table_5_1()
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as error:
-        raise TrajectoryError(f"cannot read key points {path}: {error.strerror}") from None
+    text = read_text(path, what="key-point table", limit=CSV_LIMIT_BYTES, error=TrajectoryError)
     return parse_key_points_csv(text, path)
 
 

@@ -102,6 +102,7 @@ def _gains(text: str | None, n: int) -> list[Any] | None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from modbot.files import CSV_LIMIT_BYTES, read_text
     from modbot.model import load
     from modbot.motion import TrajectoryError, plan_trajectory, simulate_plan, validate_key_points
     from modbot.motion.joint_models import make_controllers
@@ -115,10 +116,8 @@ def run(args: argparse.Namespace) -> int:
         key_points = table_5_1()
     else:
         path = Path(args.points)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as error:
-            raise TrajectoryError(f"cannot read key points {path}: {error.strerror}") from None
+        text = read_text(path, what="key-point table", limit=CSV_LIMIT_BYTES,
+                         error=TrajectoryError)
         key_points = parse_key_points_csv(text, str(path))
     rejected = validate_key_points(robot, key_points.points)
     report: dict[str, Any] = {

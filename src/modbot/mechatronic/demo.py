@@ -29,6 +29,7 @@ from modbot.agents import (
     run_simulated,
 )
 from modbot.agents.yellow_pages import YellowPages
+from modbot.files import CSV_LIMIT_BYTES, read_text
 from modbot.mechatronic import names
 from modbot.mechatronic.cell import SimulatedCell
 from modbot.mechatronic.errors import MechatronicError
@@ -61,10 +62,8 @@ class DemoOptions:
 def variant_points(path: Path | None = None) -> KeyPoints:
     """The runnable variant of Table 5.1 (``examples/case_study_variant.csv`` by default)."""
     file = path if path is not None else examples_directory() / "case_study_variant.csv"
-    try:
-        text = file.read_text(encoding="utf-8")
-    except OSError as error:
-        raise MechatronicError(f"cannot read key points {file}: {error.strerror}") from None
+    text = read_text(file, what="key-point table", limit=CSV_LIMIT_BYTES,
+                     error=MechatronicError)
     return parse_key_points_csv(text, str(file))
 
 

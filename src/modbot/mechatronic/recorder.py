@@ -17,6 +17,7 @@ from typing import IO, Any
 
 from modbot.agents import Platform
 from modbot.agents.topics import TopicSubscription
+from modbot.files import RECORDING_LIMIT_BYTES, read_text
 from modbot.mechatronic import names
 from modbot.mechatronic.errors import TelemetryError
 from modbot.mechatronic.telemetry import TELEMETRY_FIELDS, TelemetrySample
@@ -93,10 +94,8 @@ class TelemetryRecorder:
 def load_telemetry(path: str | Path) -> list[TelemetrySample]:
     """Read a recorded telemetry CSV back into samples (checked against the schema)."""
     file = Path(path)
-    try:
-        text = file.read_text(encoding="utf-8")
-    except OSError as error:
-        raise TelemetryError(f"cannot read telemetry {file}: {error.strerror}") from None
+    text = read_text(file, what="telemetry recording", limit=RECORDING_LIMIT_BYTES,
+                     error=TelemetryError)
     reader = csv.DictReader(text.splitlines())
     if tuple(reader.fieldnames or ()) != TELEMETRY_FIELDS:
         raise TelemetryError(

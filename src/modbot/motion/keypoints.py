@@ -18,6 +18,8 @@ import numpy as np
 from modbot.motion.errors import TrajectoryError
 
 COLUMNS = ("x", "y", "z", "t")
+# The longest cell a number may take: 64 characters hold any float with all its digits.
+MAX_CELL_CHARS = 64
 
 # Table 5.1 (seed §5.2.1), metres, and its knot times, seconds. P4 is outside the 0.3 m strokes.
 TABLE_5_1_POINTS = (
@@ -50,7 +52,14 @@ def table_5_1() -> KeyPoints:
 
 def parse_key_points_csv(text: str, source: str) -> KeyPoints:
     """Read a key-point table; any problem names the file, the line and the column."""
-    rows = list(csv.reader(io.StringIO(text)))
+    reader = csv.reader(io.StringIO(text))
+    try:
+        rows = list(reader)
+    except csv.Error as error:  # e.g. a cell beyond the csv module's field size limit
+        raise TrajectoryError(
+            f"{source} line {reader.line_num}: not a readable CSV table ({error}); expected "
+            f"numbers of at most {MAX_CELL_CHARS} characters"
+        ) from None
     numbered = [
         (number, row)
         for number, row in enumerate(rows, start=1)
@@ -77,6 +86,11 @@ def parse_key_points_csv(text: str, source: str) -> KeyPoints:
         record = []
         for name in COLUMNS:
             cell = row[position[name]].strip()
+            if len(cell) > MAX_CELL_CHARS:
+                raise TrajectoryError(
+                    f"{source} line {number}, column {name!r}: a cell of {len(cell):,} "
+                    f"characters; expected a number of at most {MAX_CELL_CHARS}"
+                )
             try:
                 value = float(cell)
             except ValueError:
