@@ -5,16 +5,39 @@ type file is read) and the physical world model (which integrates them). It live
 layer because it is catalogue data; it holds no behaviour. All attributes are SI units: metres,
 square metres, cubic metres, pascals, seconds, newtons (newton-metres for rotary actuators).
 Pressures are gauge pressures (relative to atmosphere) unless a name says `absolute`.
+
+Every number is finite and within a generous physical bound (`MAX_PRESSURE_PA` for a
+pneumatic supply, ...), and every ``(low, high)`` pair is ordered: a reversed range or a
+slipped exponent is an error naming the field when the catalogue is read.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-_STRICT = ConfigDict(extra="forbid", frozen=True)
+_STRICT = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+# Industrial pneumatics runs at up to ~16 bar; 100 bar leaves room for any gas actuator.
+MAX_PRESSURE_PA = 1.0e7
+# Gauge pressure cannot go below vacuum.
+MIN_GAUGE_PRESSURE_PA = -101_325.0
+MAX_VOLUME_M3 = 1.0
+MAX_FORCE_N = 1.0e6
+MAX_VOLTS = 1000.0
+
+GaugePressure = Annotated[float, Field(ge=MIN_GAUGE_PRESSURE_PA, le=MAX_PRESSURE_PA)]
+Volts = Annotated[float, Field(ge=-MAX_VOLTS, le=MAX_VOLTS)]
+Force = Annotated[float, Field(ge=0, le=MAX_FORCE_N)]
+
+
+def _ordered(name: str, pair: tuple[float, float]) -> tuple[float, float]:
+    low, high = pair
+    if not low < high:
+        raise ValueError(f"{name} = [{low}, {high}] must be ordered low < high")
+    return pair
 
 
 class ValveSpec(BaseModel):
@@ -27,12 +50,14 @@ class ValveSpec(BaseModel):
     model_config = _STRICT
 
     model: str = Field(min_length=1)
-    sonic_conductance_m3_per_s_pa: float = Field(gt=0, description="ISO 6358 C per edge")
+    sonic_conductance_m3_per_s_pa: float = Field(
+        gt=0, le=1e-4, description="ISO 6358 C per edge"
+    )
     critical_pressure_ratio: float = Field(gt=0, lt=1, description="ISO 6358 b")
-    spool_time_constant_s: float = Field(gt=0, description="first-order spool lag")
-    command_min_v: float = 0.0
-    command_max_v: float = 10.0
-    command_centre_v: float = 5.0
+    spool_time_constant_s: float = Field(gt=0, le=1.0, description="first-order spool lag")
+    command_min_v: Volts = 0.0
+    command_max_v: Volts = 10.0
+    command_centre_v: Volts = 5.0
     overlap_fraction: float = Field(
         ge=0, lt=0.5, description="spool travel around centre with both edges closed"
     )
@@ -55,10 +80,10 @@ class FrictionSpec(BaseModel):
 
     model_config = _STRICT
 
-    static: float = Field(ge=0, description="breakaway friction")
-    coulomb: float = Field(ge=0, description="sliding friction at speed")
-    viscous: float = Field(ge=0, description="per m/s (or per rad/s)")
-    stribeck_velocity: float = Field(gt=0, description="m/s (or rad/s)")
+    static: Force = Field(description="breakaway friction")
+    coulomb: Force = Field(description="sliding friction at speed")
+    viscous: Force = Field(description="per m/s (or per rad/s)")
+    stribeck_velocity: float = Field(gt=0, le=100.0, description="m/s (or rad/s)")
 
     @model_validator(mode="after")
     def _static_not_below_coulomb(self) -> FrictionSpec:
@@ -74,11 +99,18 @@ class SensorSpec(BaseModel):
 
     model_config = _STRICT
 
-    position_resolution: float = Field(gt=0, description="m (or rad) per count")
-    pressure_range_pa: tuple[float, float] = (0.0, 1.0e6)
+    position_resolution: float = Field(gt=0, le=0.01, description="m (or rad) per count")
+    pressure_range_pa: tuple[GaugePressure, GaugePressure] = (0.0, 1.0e6)
     pressure_bits: int = Field(default=12, ge=8, le=24)
-    acceleration_range: float = Field(default=50.0, gt=0, description="m/s² full scale")
+    acceleration_range: float = Field(
+        default=50.0, gt=0, le=10_000.0, description="m/s² full scale"
+    )
     acceleration_bits: int = Field(default=12, ge=8, le=24)
+
+    @model_validator(mode="after")
+    def _ordered_range(self) -> SensorSpec:
+        _ordered("pressure_range_pa", self.pressure_range_pa)
+        return self
 
 
 class ActuatorSpec(BaseModel):
@@ -92,12 +124,14 @@ class ActuatorSpec(BaseModel):
     model_config = _STRICT
 
     kind: Literal["pneumatic_linear", "pneumatic_rotary"]
-    effective_area: float = Field(gt=0)
-    supply_pressure_pa: float = Field(gt=0, description="nominal supply, gauge")
-    supply_pressure_range_pa: tuple[float, float]
-    dead_volume_a_m3: float = Field(gt=0)
-    dead_volume_b_m3: float = Field(gt=0)
-    cushioning_length: float = Field(ge=0, description="m (or rad) at each end of travel")
+    effective_area: float = Field(gt=0, le=1.0, description="m² (linear) or m³/rad (rotary)")
+    supply_pressure_pa: float = Field(gt=0, le=MAX_PRESSURE_PA, description="nominal, gauge")
+    supply_pressure_range_pa: tuple[GaugePressure, GaugePressure]
+    dead_volume_a_m3: float = Field(gt=0, le=MAX_VOLUME_M3)
+    dead_volume_b_m3: float = Field(gt=0, le=MAX_VOLUME_M3)
+    cushioning_length: float = Field(
+        ge=0, le=10.0, description="m (or rad) at each end of travel; < half the stroke"
+    )
     polytropic_in: float = Field(default=1.4, ge=1.0, le=1.4)
     polytropic_out: float = Field(default=1.0, ge=1.0, le=1.4)
     polytropic_volume: float = Field(
@@ -118,7 +152,7 @@ class ActuatorSpec(BaseModel):
 
     @model_validator(mode="after")
     def _supply_inside_range(self) -> ActuatorSpec:
-        low, high = self.supply_pressure_range_pa
+        low, high = _ordered("supply_pressure_range_pa", self.supply_pressure_range_pa)
         if not low <= self.supply_pressure_pa <= high:
             raise ValueError(
                 f"supply_pressure_pa={self.supply_pressure_pa} outside "

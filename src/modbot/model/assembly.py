@@ -9,11 +9,15 @@ Active modules have two ports, ``input`` (towards the base) and ``output`` (towa
 effector). Connection endpoints are written ``"ID"`` or ``"ID.PORT"``; ``"base"`` and
 ``"effector"`` name the base and the effector. Only serial chains are modelled for now: one
 module on the base, each output joined to at most one input, ending at the effector.
+
+A chain has at most `MAX_MODULES` active modules: far beyond any arm that can be built
+(every module carries the ones after it), and the bound keeps the cost of recognising and
+inspecting a mistyped or generated file bounded.
 """
 
 from __future__ import annotations
 
-import tomllib
+import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any, Literal
@@ -24,10 +28,12 @@ from pydantic import (
     Field,
     ValidationError,
     ValidatorFunctionWrapHandler,
+    field_validator,
     model_validator,
 )
 
-from modbot.model.errors import AssemblyError
+from modbot.files import read_toml
+from modbot.model.errors import AssemblyError, shown_input
 
 BASE = "base"
 EFFECTOR = "effector"
@@ -35,7 +41,11 @@ INPUT = "input"
 OUTPUT = "output"
 PORTS = (INPUT, OUTPUT)
 
-_STRICT = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+_STRICT = ConfigDict(extra="forbid", frozen=True, populate_by_name=True, allow_inf_nan=False)
+
+MAX_MODULES = 1024
+# Five standard gravities: any planet, a centrifuge test, or a robot in free fall (0).
+MAX_GRAVITY_M_S2 = 5 * 9.80665
 
 
 class BaseInstance(BaseModel):
@@ -45,6 +55,18 @@ class BaseInstance(BaseModel):
 
     type: str = Field(min_length=1)
     gravity: tuple[float, float, float] | None = None
+
+    @field_validator("gravity")
+    @classmethod
+    def _plausible_gravity(
+        cls, gravity: tuple[float, float, float] | None
+    ) -> tuple[float, float, float] | None:
+        if gravity is not None and math.hypot(*gravity) > MAX_GRAVITY_M_S2:
+            raise ValueError(
+                f"gravity {list(gravity)} m/s² has magnitude {math.hypot(*gravity):.4g} m/s²; "
+                f"expected at most {MAX_GRAVITY_M_S2:.4g} m/s² (5 g)"
+            )
+        return gravity
 
 
 class EffectorInstance(BaseModel):
@@ -118,7 +140,8 @@ def describe_validation_error(error: ValidationError) -> str:
     problems = []
     for item in error.errors():
         key = ".".join(str(part) for part in item["loc"]) or "(top level)"
-        found = f" (got {item['input']!r})" if item["loc"] and item["type"] != "missing" else ""
+        shown = item["loc"] and item["type"] != "missing"
+        found = f" (got {shown_input(item['input'])})" if shown else ""
         problems.append(f"{key}: {item['msg']}{found}")
     return "; ".join(problems)
 
@@ -324,6 +347,16 @@ def _check_structure(assembly: Assembly) -> None:
         )
     if not assembly.modules:
         raise AssemblyError(f"{name} has no active modules: add [[modules]] entries")
+    if len(assembly.modules) > MAX_MODULES:
+        raise AssemblyError(
+            f"{name} has {len(assembly.modules)} active modules; a chain has at most "
+            f"{MAX_MODULES}"
+        )
+    if len(assembly.connections) > MAX_MODULES + 1:
+        raise AssemblyError(
+            f"{name} has {len(assembly.connections)} connections; a chain of at most "
+            f"{MAX_MODULES} modules has at most {MAX_MODULES + 1}"
+        )
     ids: set[str] = set()
     for module in assembly.modules:
         if module.id in (BASE, EFFECTOR):
@@ -414,15 +447,22 @@ def _check_single_use(name: str, connections: Iterable[Connection]) -> None:
 
 
 def _check_cycles(name: str, connections: Sequence[Connection]) -> None:
+    """Every part has at most one successor (`_check_single_use`), so each walk either ends
+    or closes a loop; a part already walked from an earlier start is not walked again,
+    which keeps the check linear in the number of connections."""
     following = {c.start.part: c.end.part for c in connections}
+    walked: set[str] = set()
     for first in following:
-        path = [first]
-        part = following.get(first)
-        while part is not None and part not in (EFFECTOR, first) and len(path) <= len(following):
+        path: list[str] = []
+        on_path: set[str] = set()
+        part: str | None = first
+        while part is not None and part != EFFECTOR and part not in walked:
+            walked.add(part)
             path.append(part)
+            on_path.add(part)
             part = following.get(part)
-        if part == first:
-            loop = " → ".join([*path, first])
+        if part is not None and part in on_path:
+            loop = " → ".join([*path[path.index(part):], part])
             raise AssemblyError(f"{name}: the modules form a cycle ({loop}); a chain has ends")
 
 
@@ -452,18 +492,22 @@ def _check_reaches_effector(name: str, connections: Sequence[Connection], ids: s
 def load_assembly(path: str | Path) -> Assembly:
     """Read and validate an assembly TOML file; relative ``types`` paths are file-relative."""
     file = Path(path)
-    try:
-        document = tomllib.loads(file.read_text(encoding="utf-8"))
-    except OSError as error:
-        raise AssemblyError(f"{file}: cannot read assembly file: {error.strerror}") from None
-    except tomllib.TOMLDecodeError as error:
-        raise AssemblyError(f"{file}: not valid TOML: {error}") from None
+    document = read_toml(file, what="assembly file", error=AssemblyError)
     document.setdefault("name", file.stem)
     types = document.get("types", [])
     if isinstance(types, list):
-        document["types"] = [str((file.parent / t).resolve()) if isinstance(t, str) else t
-                             for t in types]
+        document["types"] = [_type_file(file, t) if isinstance(t, str) else t for t in types]
     try:
         return Assembly.model_validate(document)
     except AssemblyError as error:
         raise AssemblyError(f"{file}: {error}") from None
+
+
+def _type_file(assembly_file: Path, entry: str) -> str:
+    """A ``types = [...]`` entry as an absolute path, relative to the assembly file."""
+    if not entry or "\x00" in entry:
+        raise AssemblyError(
+            f"{assembly_file}: types: {shown_input(entry)} is not a file path; expected the "
+            "path of a type file, relative to the assembly file"
+        )
+    return str((assembly_file.parent / entry).resolve())

@@ -13,29 +13,54 @@ along the chain, from the base towards the effector, so two mating ports coincid
 SI throughout (m, kg, kg·m², rad), except the ``rpy_deg`` and ``orientations_deg`` angles of
 frames, which are degrees because people write them. The shipped catalogue lives in
 ``modbot/data/catalogue.toml``; users add their own files beside it.
+
+Every number is checked when a file is read, not when the physics later misbehaves: all of
+them finite, masses positive, inertias positive definite and physically realisable, ranges
+ordered, and each magnitude within what a module of a modular arm can have (`MAX_LENGTH_M`,
+`MAX_MASS_KG`, ...). Those bounds are deliberately generous: they catch a slipped exponent
+or a unit mistake (a mass of 1e300, a stroke in millimetres), not an unusual design.
+A parsed file is cached by its identity (path, inode, size, modification time), so loading
+many robots parses the catalogue once.
 """
 
 from __future__ import annotations
 
+import functools
 import math
-import tomllib
+import os
+import threading
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from types import MappingProxyType
 from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from modbot.files import read_toml
 from modbot.model.actuator import ActuatorSpec
-from modbot.model.errors import CatalogueError
+from modbot.model.errors import CatalogueError, shown_input
 from modbot.model.transforms import Matrix, homogeneous, pose, rot_z
 
-_STRICT = ConfigDict(extra="forbid", frozen=True)
+_STRICT = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+# Plausibility bounds of a part of a modular arm (see the module docstring).
+MAX_LENGTH_M = 100.0
+MAX_MASS_KG = 1000.0
+MAX_INERTIA_KG_M2 = 1.0e4
+MAX_ANGLE_DEG = 3600.0
+MAX_STROKE_M = 10.0
+MAX_TURN_RAD = 2 * math.pi
+MAX_LINEAR_SPEED_M_S = 10.0
+MAX_ANGULAR_SPEED_RAD_S = 100.0
 
 Vector3 = tuple[float, float, float]
-PositiveLength = Annotated[float, Field(gt=0)]
+Position = Annotated[float, Field(ge=-MAX_LENGTH_M, le=MAX_LENGTH_M)]
+Angle = Annotated[float, Field(ge=-MAX_ANGLE_DEG, le=MAX_ANGLE_DEG)]
+PositiveLength = Annotated[float, Field(gt=0, le=MAX_LENGTH_M)]
+InertiaEntry = Annotated[float, Field(ge=-MAX_INERTIA_KG_M2, le=MAX_INERTIA_KG_M2)]
 
 
 class Frame(BaseModel):
@@ -43,18 +68,26 @@ class Frame(BaseModel):
 
     model_config = _STRICT
 
-    xyz: Vector3 = (0.0, 0.0, 0.0)
-    rpy_deg: Vector3 = (0.0, 0.0, 0.0)
+    xyz: tuple[Position, Position, Position] = (0.0, 0.0, 0.0)
+    rpy_deg: tuple[Angle, Angle, Angle] = (0.0, 0.0, 0.0)
 
     def matrix(self) -> Matrix:
         """The pose as 4x4; rotation entries within 1e-15 of -1, 0 or 1 are made exact, so
         right angles written in degrees give exact permutation matrices."""
-        transform = pose(self.xyz, [math.radians(a) for a in self.rpy_deg])
-        rotation = transform[:3, :3]
-        exact = np.round(rotation)
-        close = np.abs(rotation - exact) < 1e-15
-        rotation[close] = exact[close]
-        return transform
+        return _frame_matrix(self.xyz, self.rpy_deg).copy()
+
+
+@functools.lru_cache(maxsize=1024)
+def _frame_matrix(xyz: Vector3, rpy_deg: Vector3) -> Matrix:
+    """A frame's matrix, computed once per distinct frame: a chain repeats few part types,
+    and recognising a long one would otherwise rebuild the same matrices per module."""
+    transform = pose(xyz, [math.radians(a) for a in rpy_deg])
+    rotation = transform[:3, :3]
+    exact = np.round(rotation)
+    close = np.abs(rotation - exact) < 1e-15
+    rotation[close] = exact[close]
+    transform.setflags(write=False)
+    return transform
 
 
 class Inertial(BaseModel):
@@ -65,9 +98,11 @@ class Inertial(BaseModel):
 
     model_config = _STRICT
 
-    mass: float = Field(gt=0)
-    com: Vector3 = (0.0, 0.0, 0.0)
-    inertia: tuple[float, float, float, float, float, float]
+    mass: float = Field(gt=0, le=MAX_MASS_KG, description="kg")
+    com: tuple[Position, Position, Position] = (0.0, 0.0, 0.0)
+    inertia: tuple[
+        InertiaEntry, InertiaEntry, InertiaEntry, InertiaEntry, InertiaEntry, InertiaEntry
+    ]
 
     @model_validator(mode="after")
     def _physical_inertia(self) -> Inertial:
@@ -103,7 +138,9 @@ class ModuleType(BaseModel):
     description: str = ""
     joint: Literal["P", "R"]
     range: tuple[float, float] = Field(description="joint limits, m or rad")
-    velocity_limit: float = Field(gt=0, description="module limit, m/s or rad/s")
+    velocity_limit: float = Field(
+        gt=0, le=MAX_ANGULAR_SPEED_RAD_S, description="module limit, m/s or rad/s"
+    )
     flange_size: str = Field(min_length=1, description="connector interface of both ports")
     length: PositiveLength
     joint_frame: Frame = Frame()
@@ -117,6 +154,15 @@ class ModuleType(BaseModel):
         low, high = self.range
         if not low < high:
             raise ValueError(f"range [{low}, {high}] must have low < high")
+        self._plausible_motion(low, high)
+        cushion = self.actuator.cushioning_length
+        if not 2 * cushion < high - low:
+            unit = "m" if self.joint == "P" else "rad"
+            raise ValueError(
+                f"actuator.cushioning_length = {cushion} {unit} at each end of travel does not "
+                f"fit the stroke of {high - low:.6g} {unit} (range [{low}, {high}]); expected "
+                f"less than half the stroke, {(high - low) / 2:.6g} {unit}"
+            )
         expected = "pneumatic_linear" if self.joint == "P" else "pneumatic_rotary"
         if self.actuator.kind != expected:
             raise ValueError(
@@ -124,6 +170,26 @@ class ModuleType(BaseModel):
                 f"got '{self.actuator.kind}'"
             )
         return self
+
+    def _plausible_motion(self, low: float, high: float) -> None:
+        """A stroke within `MAX_STROKE_M`, a turn within ±`MAX_TURN_RAD`, and a speed that
+        a pneumatic module can reach: limits a slipped unit or exponent goes past."""
+        if self.joint == "P":
+            if max(abs(low), abs(high)) > MAX_STROKE_M:
+                raise ValueError(
+                    f"range [{low}, {high}] m of a linear module: expected limits within "
+                    f"±{MAX_STROKE_M} m (is the stroke written in mm?)"
+                )
+            if self.velocity_limit > MAX_LINEAR_SPEED_M_S:
+                raise ValueError(
+                    f"velocity_limit = {self.velocity_limit} m/s of a linear module: expected "
+                    f"at most {MAX_LINEAR_SPEED_M_S} m/s"
+                )
+        elif max(abs(low), abs(high)) > MAX_TURN_RAD:
+            raise ValueError(
+                f"range [{low}, {high}] rad of a rotary module: expected limits within "
+                f"±2π = ±{MAX_TURN_RAD:.4f} rad (is the range written in degrees?)"
+            )
 
 
 class ConnectorType(BaseModel):
@@ -141,7 +207,7 @@ class ConnectorType(BaseModel):
     kind: Literal["base", "link", "tool"]
     flange_size: str = Field(min_length=1, description="interface towards active modules")
     output_frame: Frame = Frame()
-    orientations_deg: tuple[float, float]
+    orientations_deg: tuple[Angle, Angle]
     dimensions: tuple[PositiveLength, PositiveLength, PositiveLength]
     inertial: Inertial
 
@@ -230,13 +296,14 @@ def load_catalogue(*paths: str | Path, include_shipped: bool = True) -> Catalogu
     """The shipped catalogue plus the user's type files, in order.
 
     A type name may be defined only once across all files: a user file cannot silently
-    redefine a shipped type (give yours a new name instead).
+    redefine a shipped type (give yours a new name instead). Each file is parsed once and
+    cached until it changes on disk (`_parsed_types`).
     """
     files = ([shipped_catalogue_path()] if include_shipped else []) + [Path(p) for p in paths]
     sections: dict[str, dict[str, Any]] = {name: {} for name in _SECTIONS}
     sources: dict[str, str] = {}
     for file in files:
-        for section, name, entry in _read_types(file):
+        for section, name, entry in _parsed_types(file):
             if name in sources:
                 raise CatalogueError(
                     f"{file}: [{section}.{name}]: type '{name}' is already defined in "
@@ -245,21 +312,48 @@ def load_catalogue(*paths: str | Path, include_shipped: bool = True) -> Catalogu
             sources[name] = str(file)
             sections[section][name] = entry
     return Catalogue(
-        modules=sections["modules"],
-        connectors=sections["connectors"],
-        bases=sections["bases"],
-        effectors=sections["effectors"],
-        sources=sources,
+        modules=MappingProxyType(sections["modules"]),
+        connectors=MappingProxyType(sections["connectors"]),
+        bases=MappingProxyType(sections["bases"]),
+        effectors=MappingProxyType(sections["effectors"]),
+        sources=MappingProxyType(sources),
     )
 
 
-def _read_types(file: Path) -> Iterable[tuple[str, str, BaseModel]]:
+_ParsedTypes = tuple[tuple[str, str, BaseModel], ...]
+_CACHE_SIZE = 64
+_cache: dict[tuple[str, int, int, int, int], _ParsedTypes] = {}
+_cache_lock = threading.Lock()
+
+
+def _parsed_types(file: Path) -> _ParsedTypes:
+    """The validated entries of a type file, parsed once per version of the file.
+
+    The key is the file's identity and version (resolved path, device, inode, size and
+    modification time in ns), so an edited file is read again; the entries are frozen
+    pydantic models, safe to share. A file that cannot be stat'ed is read uncached, so that
+    `read_toml` reports why.
+    """
     try:
-        document = tomllib.loads(file.read_text(encoding="utf-8"))
-    except OSError as error:
-        raise CatalogueError(f"{file}: cannot read type file: {error.strerror}") from None
-    except tomllib.TOMLDecodeError as error:
-        raise CatalogueError(f"{file}: not valid TOML: {error}") from None
+        status = os.stat(file)
+        key = (str(file.resolve()), status.st_dev, status.st_ino, status.st_size,
+               status.st_mtime_ns)
+    except (OSError, RuntimeError):
+        return tuple(_read_types(file))
+    with _cache_lock:
+        cached = _cache.get(key)
+    if cached is not None:
+        return cached
+    parsed = tuple(_read_types(file))
+    with _cache_lock:
+        if len(_cache) >= _CACHE_SIZE:
+            _cache.pop(next(iter(_cache)))
+        _cache[key] = parsed
+    return parsed
+
+
+def _read_types(file: Path) -> Iterable[tuple[str, str, BaseModel]]:
+    document = read_toml(file, what="type file", error=CatalogueError)
     unknown = sorted(set(document) - set(_SECTIONS))
     if unknown:
         raise CatalogueError(
@@ -285,7 +379,7 @@ def _describe(file: Path, where: str, error: ValidationError) -> str:
     for item in error.errors():
         key = ".".join([where, *(str(part) for part in item["loc"])])
         shown = item["loc"] and item["type"] != "missing"
-        found = f" (got {item['input']!r})" if shown else ""
+        found = f" (got {shown_input(item['input'])})" if shown else ""
         message = item["msg"].removeprefix("Value error, ")
         problems.append(f"{key}: {message}{found}")
     return f"{file}: " + "; ".join(problems)
