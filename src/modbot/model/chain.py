@@ -66,8 +66,9 @@ def resolve_chain(assembly: Assembly, catalogue: Catalogue) -> Chain:
     effector = _lookup(catalogue, "effectors", assembly.effector.type, f"{name}: the effector")
     assert isinstance(base, BaseType) and isinstance(effector, EffectorType)
     modules = []
+    instances = {module.id: module for module in assembly.modules}
     for module_id in assembly.chain_ids():
-        instance = assembly.module(module_id)
+        instance = instances[module_id]
         module_type = _lookup(catalogue, "modules", instance.type, f"{name}: module '{module_id}'")
         assert isinstance(module_type, ModuleType)
         modules.append(JointModule(id=module_id, type=module_type))

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from modbot.model.links import LinkSpec
-from modbot.model.transforms import Matrix, homogeneous, rot_x, rot_z
+from modbot.model.transforms import Matrix, cross3, homogeneous, rot_x, rot_z
 
 _PARALLEL = 1e-9
 _SNAP = 1e-12
@@ -108,7 +108,7 @@ def derive_dh(links: Sequence[LinkSpec], tool_in_last: Matrix) -> DHModel:
 def _frame(origin: Matrix, x: Matrix, z: Matrix) -> Matrix:
     x = x / np.linalg.norm(x)
     z = z / np.linalg.norm(z)
-    return homogeneous(np.column_stack([x, np.cross(z, x), z]), origin)
+    return homogeneous(np.column_stack([x, cross3(z, x), z]), origin)
 
 
 def _perpendicular(preferred: Matrix, z: Matrix) -> Matrix:
@@ -123,7 +123,7 @@ def _perpendicular(preferred: Matrix, z: Matrix) -> Matrix:
 def _next_frame(frame: Matrix, point: Matrix, direction: Matrix) -> Matrix:
     """DH frame i from frame i-1 and the line of joint i+1."""
     origin, z_previous, x_previous = frame[:3, 3], frame[:3, 2], frame[:3, 0]
-    cross = np.cross(z_previous, direction)
+    cross = cross3(z_previous, direction)
     offset = point - origin
     if np.linalg.norm(cross) > _PARALLEL:
         normal = cross / np.linalg.norm(cross)
@@ -160,8 +160,8 @@ def _last_frame(frame: Matrix, tool: Matrix) -> Matrix:
 def _row(previous: Matrix, following: Matrix, joint: str) -> DHRow:
     x0, z0, o0 = previous[:3, 0], previous[:3, 2], previous[:3, 3]
     x1, z1, o1 = following[:3, 0], following[:3, 2], following[:3, 3]
-    theta = math.atan2(float(np.cross(x0, x1) @ z0), float(x0 @ x1))
-    alpha = math.atan2(float(np.cross(z0, z1) @ x1), float(z0 @ z1))
+    theta = math.atan2(float(cross3(x0, x1) @ z0), float(x0 @ x1))
+    alpha = math.atan2(float(cross3(z0, z1) @ x1), float(z0 @ z1))
     return DHRow(
         theta=_snap(theta),
         d=_snap(float((o1 - o0) @ z0)),

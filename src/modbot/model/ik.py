@@ -102,16 +102,22 @@ class ChainKinematics:
 def restart_table(lower: Matrix, upper: Matrix, count: int) -> Matrix:
     """Fixed, well-spread start configurations (a Halton sequence over the joint ranges)."""
     primes = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37]
-    table = np.empty((count, len(lower)))
-    for row in range(count):
-        for column in range(len(lower)):
-            base = primes[column % len(primes)]
-            fraction, scale, index = 0.0, 1.0 / base, row + 1
-            while index:
-                fraction += (index % base) * scale
-                index //= base
-                scale /= base
-            table[row, column] = lower[column] + fraction * (upper[column] - lower[column])
+    # One radical inverse per prime (columns share a prime every 12 joints), each computed
+    # once for all rows: the table costs O(count · joints) array work, not Python loops.
+    fractions = {}
+    for base in primes[: len(lower)]:
+        fraction = np.zeros(count)
+        index = np.arange(1, count + 1)
+        scale = 1.0 / base
+        while np.any(index):
+            fraction += (index % base) * scale
+            index //= base
+            scale /= base
+        fractions[base] = fraction
+    columns = np.column_stack(
+        [fractions[primes[column % len(primes)]] for column in range(len(lower))]
+    ) if len(lower) else np.empty((count, 0))
+    table: Matrix = np.asarray(lower) + columns * (np.asarray(upper) - np.asarray(lower))
     return table
 
 

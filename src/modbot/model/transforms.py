@@ -45,6 +45,13 @@ def matrix_rpy(rotation: Matrix) -> tuple[float, float, float]:
     return roll, pitch, yaw
 
 
+def cross3(a: Matrix, b: Matrix) -> Matrix:
+    """a × b of two 3-vectors: the formula of `np.cross`, bit for bit, without its general
+    axis handling (which costs ~10 µs a call; recognition makes several per module)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
 def homogeneous(rotation: Matrix | None = None, translation: object = (0.0, 0.0, 0.0)) -> Matrix:
     transform = np.eye(4)
     if rotation is not None:
