@@ -91,11 +91,17 @@ def format_summary(summary: dict[str, Any]) -> str:
             f"≤ {_number(joint['force_limit'], force)}, moves {joint['moving_mass']:.3g} kg"
         )
     workspace = summary["workspace"]
-    how = "exact" if workspace["exact"] else "sampled"
-    box = ", ".join(
-        f"{axis} ∈ [{low:.4f}, {high:.4f}]"
-        for axis, low, high in zip("xyz", workspace["lower"], workspace["upper"], strict=True)
-    )
-    lines += ["", f"workspace ({how}, m): {box}; reach ≤ {workspace['max_reach']:.4f} m",
+    outer = workspace["outer"]
+    lines += ["", f"workspace ({workspace['method']}, m): {_box(workspace)}; reach ≤ "
+                  f"{workspace['max_reach']:.4f} m",
+              f"workspace bound ({outer['method']}, contains every reachable point, m): "
+              f"{_box(outer)}; reach ≤ {outer['max_reach']:.4f} m",
               f"gravity (base frame): {summary['gravity']} m/s²"]
     return "\n".join(lines)
+
+
+def _box(bounds: dict[str, Any]) -> str:
+    return ", ".join(
+        f"{axis} ∈ [{low:.4f}, {high:.4f}]"
+        for axis, low, high in zip("xyz", bounds["lower"], bounds["upper"], strict=True)
+    )

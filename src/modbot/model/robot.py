@@ -22,6 +22,7 @@ from modbot.model.chain import Chain, JointModule
 from modbot.model.dh import DHModel, DHRow
 from modbot.model.dynamics import RigidBodyDynamics, build_pinocchio_model
 from modbot.model.ik import ChainKinematics, Containment, IKResult, containment, solve
+from modbot.model.ik_request import check_ik_request
 from modbot.model.links import LinkSpec, ToolSpec
 from modbot.model.transforms import Matrix
 
@@ -75,6 +76,11 @@ class Robot:
 
     def __repr__(self) -> str:
         return f"<Robot {self.name!r}: {self.geometry} {''.join(self.joint_types)}>"
+
+    @property
+    def kinematics(self) -> ChainKinematics:
+        """The chain as the kinematics kernels take it (placements, joint kinds, tool, limits)."""
+        return self._kinematics
 
     @property
     def pinocchio_model(self) -> Any:
@@ -131,8 +137,11 @@ class Robot:
         "closed_form", "newton" (pseudo-inverse Newton–Raphson, the seed's) or "dls"
         (damped least squares). ``tol`` is in m, ``rotation_tol`` in rad. An unreachable
         target raises `UnreachableError` saying how far off it is; with ``strict=False``
-        the best attempt is returned with ``converged=False`` instead.
+        the best attempt is returned with ``converged=False`` instead. Tolerances are
+        checked (finite, at most 1 cm and 0.1 rad) and a pose target must be rigid.
         """
+        check_ik_request(target, tol=tol, rotation_tol=rotation_tol,
+                         max_iterations=max_iterations, restarts=restarts)
         return solve(
             self._kinematics, target, q0, method=method, tol=tol, rotation_tol=rotation_tol,
             max_iterations=max_iterations, restarts=restarts, strict=strict,

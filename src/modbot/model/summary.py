@@ -14,36 +14,67 @@ from typing import Any
 import numpy as np
 
 from modbot.model.ik import restart_table
+from modbot.model.interval import tool_point_box
 from modbot.model.robot import Robot
 from modbot.model.transforms import Matrix
 
 _SAMPLES = 4096
+# Up to this many joints every corner of the joint-range box is sampled too (2ⁿ ≤ 256);
+# beyond it, a fixed draw of that many corners: the cost stays linear in the joints.
+_ALL_CORNERS_UP_TO = 8
 
 
 @dataclass(frozen=True)
 class WorkspaceBounds:
-    """Axis-aligned box around the reachable tool points, and the largest distance from the
-    base origin, estimated from the joint-range corners plus a fixed low-discrepancy sample
-    (exact for Cartesian robots)."""
+    """Axis-aligned boxes around the reachable tool points, and distances from the base
+    origin, computed two ways whose cost grows linearly with the joints:
+
+    * ``lower``/``upper``/``max_reach`` are *sampled*: the box of the tool points at joint-
+      range corners plus a fixed low-discrepancy sample. Every point in it is reached or
+      lies between reached points, but the true workspace may stick out a little. For a
+      Cartesian robot the corners are the workspace's own and the box is exact (``exact``).
+    * ``outer_lower``/``outer_upper``/``outer_max_reach`` are an *interval bound*: the joint
+      ranges propagated through the chain (`modbot.model.interval`), guaranteed to contain
+      every reachable tool point, usually larger than the workspace.
+    """
 
     lower: Matrix
     upper: Matrix
     max_reach: float
     exact: bool
+    outer_lower: Matrix
+    outer_upper: Matrix
+    outer_max_reach: float
+
+    @property
+    def method(self) -> str:
+        return "exact" if self.exact else "sampled"
 
 
 def workspace_bounds(robot: Robot, samples: int = _SAMPLES) -> WorkspaceBounds:
     low, high = robot.joint_limits[:, 0], robot.joint_limits[:, 1]
-    corners = np.array(list(product(*zip(low, high, strict=True))))
+    if robot.n <= _ALL_CORNERS_UP_TO:
+        corners = np.array(list(product(*zip(low, high, strict=True))))
+    else:
+        pick = np.random.default_rng(0).integers(0, 2, size=(2**_ALL_CORNERS_UP_TO, robot.n))
+        corners = np.where(pick == 1, high, low)
     configurations = corners if robot.geometry == "cartesian" else np.vstack(
         [corners, restart_table(low, high, samples)]
     )
     points = np.array([robot.fk(q)[:3, 3] for q in configurations])
+    kinematics = robot.kinematics
+    outer_lower, outer_upper = tool_point_box(
+        kinematics.placements, kinematics.kinds, kinematics.tool, low, high
+    )
+    extremes = np.maximum(np.abs(outer_lower), np.abs(outer_upper))
     return WorkspaceBounds(
         lower=points.min(axis=0),
         upper=points.max(axis=0),
         max_reach=float(np.linalg.norm(points, axis=1).max()),
         exact=robot.geometry == "cartesian",
+        outer_lower=outer_lower,
+        outer_upper=outer_upper,
+        outer_max_reach=float(np.linalg.norm(extremes)),
     )
 
 
@@ -101,9 +132,16 @@ def describe(robot: Robot) -> dict[str, Any]:
         ],
         "gravity": [float(v) for v in robot.gravity_vector],
         "workspace": {
+            "method": bounds.method,
             "lower": [float(v) for v in bounds.lower],
             "upper": [float(v) for v in bounds.upper],
             "max_reach": bounds.max_reach,
             "exact": bounds.exact,
+            "outer": {
+                "method": "interval",
+                "lower": [float(v) for v in bounds.outer_lower],
+                "upper": [float(v) for v in bounds.outer_upper],
+                "max_reach": bounds.outer_max_reach,
+            },
         },
     }
