@@ -35,6 +35,10 @@ SPLINE_KINDS: tuple[SplineKind, ...] = ("natural", "clamped")
 
 # Dynamics (force feed-forward and force limits) are evaluated on the knots plus this grid.
 DYNAMICS_STEP_S = 0.02
+# The longest trajectory a plan may span, in s. One task of an arm lasts seconds to minutes;
+# a table past this bound almost always has its times in milliseconds, and planning or
+# simulating it would take hours or exhaust memory (the dynamics grid is 50 samples per s).
+MAX_TRAJECTORY_S = 600.0
 # Feed-forward curves are simplified to breakpoints that stay this close to the samples.
 FEEDFORWARD_TOLERANCE_N = 1e-3
 INERTIA_TOLERANCE_KG = 1e-4
@@ -122,7 +126,19 @@ def knots_from(
             f"knot times must increase: t[{k + 1}] = {knots[k + 1]} is not after "
             f"t[{k}] = {knots[k]}"
         )
+    check_duration(knots, "key-point times")
     return knots
+
+
+def check_duration(knots: np.ndarray, what: str) -> None:
+    """Refuse a trajectory longer than `MAX_TRAJECTORY_S`, with the likely cause."""
+    span = float(knots[-1] - knots[0])
+    if span > MAX_TRAJECTORY_S:
+        raise TrajectoryError(
+            f"{what} span {span:.6g} s (t = {float(knots[0]):.6g} to {float(knots[-1]):.6g}); "
+            f"a trajectory lasts at most {MAX_TRAJECTORY_S:g} s. Times are in seconds: "
+            "were they written in milliseconds?"
+        )
 
 
 def _as_points(
@@ -387,6 +403,8 @@ def plan_trajectory(
         scale *= needed * (1.0 + 1e-6)
     else:
         raise LimitViolationError("; ".join(problems) + " even after stretching time")
+    if scale != 1.0:
+        check_duration(scaled_knots, "stretched to respect the module limits, the key-point times")
 
     joints = tuple(
         JointTrajectory(

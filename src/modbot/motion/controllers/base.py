@@ -4,6 +4,12 @@ A controller is one module's: it sees its own reference and sensors only, so the
 runs in the in-process simulation and in a module's own 1 kHz loop. Subclasses implement
 `_command` (the control law, returning valve volts); the base class owns the state estimator,
 the gains (validated, replaceable live) and the valve's saturation.
+
+A non-finite sample (a NaN position from a glitching sensor or a corrupt message) never
+reaches a control law: one NaN in an integrator or a filter would make every later command
+NaN. The controller holds instead — it commands the valve's centre, where both chambers are
+closed and the joint stays put, leaves its state as the last good sample left it, counts the
+held tick and resumes as soon as samples are finite again. A command is never NaN.
 """
 
 from __future__ import annotations
@@ -45,6 +51,8 @@ class JointController(ABC):
         self._gains: Gains
         self.set_gains(gains)
         self.last_command = self._centre
+        self.held_ticks = 0
+        self.hold_reason: str | None = None
 
     @property
     def gains(self) -> Gains:
@@ -69,12 +77,37 @@ class JointController(ABC):
         self.last_command = self._centre
 
     def step(self, reference: JointReference, measurement: JointMeasurement, dt: float) -> float:
-        """One control tick: sensors in, valve command (volts, inside its range) out."""
-        estimate = self.estimator.update(measurement.position, measurement.acceleration, dt)
-        command = self._command(reference, estimate, measurement, dt)
+        """One control tick: sensors in, valve command (volts, inside its range) out.
+
+        A non-finite measurement, reference or time step holds the joint (see the module
+        docstring): the valve's centre is returned and `held_ticks` counts the tick.
+        """
+        problem = _non_finite(reference, measurement, dt)
+        if problem is not None:
+            return self._hold(problem)
+        try:
+            estimate = self.estimator.update(measurement.position, measurement.acceleration, dt)
+            command = self._command(reference, estimate, measurement, dt)
+        except (OverflowError, ValueError, ZeroDivisionError) as error:
+            command, overflow = math.nan, f"{type(error).__name__}: {error}"
+        else:
+            overflow = "a non-finite command"
+        if not math.isfinite(command):
+            # Finite but extreme inputs can still overflow (a position jump of 1e300 makes a
+            # velocity estimate whose square is out of range); the law's memory is then
+            # meaningless, so it restarts from this sample.
+            self.reset(measurement.position)
+            return self._hold(f"the control law overflowed on extreme values ({overflow})")
         command = min(max(command, self._low), self._high)
         self.last_command = command
+        self.hold_reason = None
         return command
+
+    def _hold(self, reason: str) -> float:
+        self.held_ticks += 1
+        self.hold_reason = reason
+        self.last_command = self._centre
+        return self._centre
 
     def _past_overlap(self, offset: float) -> float:
         """Volts from centre, widened by the spool overlap so that a small command still flows.
@@ -118,3 +151,27 @@ class JointController(ABC):
         dt: float,
     ) -> float:
         """The control law: valve volts (the base class saturates them)."""
+
+
+def _non_finite(reference: JointReference, measurement: JointMeasurement, dt: float) -> str | None:
+    """Which input of a tick is not a finite number (or a positive time step), if any.
+
+    The common case costs one sum: any NaN or infinity makes it non-finite."""
+    total = (
+        measurement.position + measurement.pressure_a + measurement.pressure_b
+        + measurement.acceleration + reference.position + reference.velocity
+        + reference.acceleration + reference.jerk + reference.force_ff + reference.inertia + dt
+    )
+    if math.isfinite(total) and dt > 0.0:
+        return None
+    if not (math.isfinite(dt) and dt > 0.0):
+        return f"time step {dt} s is not a positive finite number"
+    for name in ("position", "pressure_a", "pressure_b", "acceleration"):
+        value = getattr(measurement, name)
+        if not math.isfinite(value):
+            return f"measured {name} is {value}"
+    for name in ("position", "velocity", "acceleration", "jerk", "force_ff", "inertia"):
+        value = getattr(reference, name)
+        if not math.isfinite(value):
+            return f"reference {name} is {value}"
+    return "the inputs are too large to add up to a finite number"
