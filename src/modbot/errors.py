@@ -9,3 +9,10 @@ non-zero exit status instead of a traceback.
 
 class ModbotError(Exception):
     """Base class of every error modbot raises for bad input or an impossible request."""
+
+
+def shown_input(value: object, limit: int = 80) -> str:
+    """A found value for a one-line error: its repr (so a newline shows as ``\\n``), cut
+    to ``limit`` characters (a mistyped file can put a megabyte in one field)."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 1] + "…"

@@ -49,7 +49,7 @@ class ValveSpec(BaseModel):
 
     model_config = _STRICT
 
-    model: str = Field(min_length=1)
+    model: str = Field(min_length=1, max_length=200)
     sonic_conductance_m3_per_s_pa: float = Field(
         gt=0, le=1e-4, description="ISO 6358 C per edge"
     )

@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import (
     BaseModel,
@@ -32,8 +32,9 @@ from pydantic import (
     model_validator,
 )
 
+from modbot.errors import shown_input
 from modbot.files import read_toml
-from modbot.model.errors import AssemblyError, shown_input
+from modbot.model.errors import AssemblyError
 
 BASE = "base"
 EFFECTOR = "effector"
@@ -44,6 +45,9 @@ PORTS = (INPUT, OUTPUT)
 _STRICT = ConfigDict(extra="forbid", frozen=True, populate_by_name=True, allow_inf_nan=False)
 
 MAX_MODULES = 1024
+# Ids and type names are typed by people; error messages quote them, so they stay short.
+MAX_NAME_CHARS = 128
+Name = Annotated[str, Field(min_length=1, max_length=MAX_NAME_CHARS)]
 # Five standard gravities: any planet, a centrifuge test, or a robot in free fall (0).
 MAX_GRAVITY_M_S2 = 5 * 9.80665
 
@@ -53,7 +57,7 @@ class BaseInstance(BaseModel):
 
     model_config = _STRICT
 
-    type: str = Field(min_length=1)
+    type: Name
     gravity: tuple[float, float, float] | None = None
 
     @field_validator("gravity")
@@ -72,14 +76,14 @@ class BaseInstance(BaseModel):
 class EffectorInstance(BaseModel):
     model_config = _STRICT
 
-    type: str = Field(min_length=1)
+    type: Name
 
 
 class ModuleInstance(BaseModel):
     model_config = _STRICT
 
-    id: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_\-]+$")
-    type: str = Field(min_length=1)
+    id: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_\-]+$")
+    type: Name
 
 
 class Endpoint(BaseModel):
@@ -99,9 +103,9 @@ class Connection(BaseModel):
 
     model_config = _STRICT
 
-    source: str = Field(alias="from", min_length=1)
-    target: str = Field(alias="to", min_length=1)
-    connector: str | None = None
+    source: str = Field(alias="from", min_length=1, max_length=2 * MAX_NAME_CHARS)
+    target: str = Field(alias="to", min_length=1, max_length=2 * MAX_NAME_CHARS)
+    connector: Name | None = None
     orientation: int = 0
 
     @property
@@ -178,9 +182,9 @@ class Assembly(BaseModel):
 
     model_config = _STRICT
 
-    name: str = "robot"
-    description: str = ""
-    types: tuple[str, ...] = Field(default=(), description="extra type files")
+    name: Name = "robot"
+    description: str = Field(default="", max_length=10_000)
+    types: tuple[str, ...] = Field(default=(), max_length=64, description="extra type files")
     base: BaseInstance | None = None
     effector: EffectorInstance | None = None
     modules: tuple[ModuleInstance, ...] = ()

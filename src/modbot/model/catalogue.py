@@ -39,9 +39,10 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from modbot.errors import shown_input
 from modbot.files import read_toml
 from modbot.model.actuator import ActuatorSpec
-from modbot.model.errors import CatalogueError, shown_input
+from modbot.model.errors import CatalogueError
 from modbot.model.transforms import Matrix, homogeneous, pose, rot_z
 
 _STRICT = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
@@ -55,6 +56,13 @@ MAX_STROKE_M = 10.0
 MAX_TURN_RAD = 2 * math.pi
 MAX_LINEAR_SPEED_M_S = 10.0
 MAX_ANGULAR_SPEED_RAD_S = 100.0
+
+# Names are ids people type; descriptions are a paragraph. Longer is a broken file, and
+# error messages that quote names stay one readable line.
+MAX_NAME_CHARS = 128
+MAX_DESCRIPTION_CHARS = 10_000
+Name = Annotated[str, Field(min_length=1, max_length=MAX_NAME_CHARS)]
+Description = Annotated[str, Field(max_length=MAX_DESCRIPTION_CHARS)]
 
 Vector3 = tuple[float, float, float]
 Position = Annotated[float, Field(ge=-MAX_LENGTH_M, le=MAX_LENGTH_M)]
@@ -134,14 +142,14 @@ class ModuleType(BaseModel):
 
     model_config = _STRICT
 
-    name: str = Field(min_length=1)
-    description: str = ""
+    name: Name
+    description: Description = ""
     joint: Literal["P", "R"]
     range: tuple[float, float] = Field(description="joint limits, m or rad")
     velocity_limit: float = Field(
         gt=0, le=MAX_ANGULAR_SPEED_RAD_S, description="module limit, m/s or rad/s"
     )
-    flange_size: str = Field(min_length=1, description="connector interface of both ports")
+    flange_size: Name = Field(description="connector interface of both ports")
     length: PositiveLength
     joint_frame: Frame = Frame()
     output_frame: Frame = Frame()
@@ -202,10 +210,10 @@ class ConnectorType(BaseModel):
 
     model_config = _STRICT
 
-    name: str = Field(min_length=1)
-    description: str = ""
+    name: Name
+    description: Description = ""
     kind: Literal["base", "link", "tool"]
-    flange_size: str = Field(min_length=1, description="interface towards active modules")
+    flange_size: Name = Field(description="interface towards active modules")
     output_frame: Frame = Frame()
     orientations_deg: tuple[Angle, Angle]
     dimensions: tuple[PositiveLength, PositiveLength, PositiveLength]
@@ -225,8 +233,8 @@ class BaseType(BaseModel):
 
     model_config = _STRICT
 
-    name: str = Field(min_length=1)
-    description: str = ""
+    name: Name
+    description: Description = ""
     mounting: Literal["floor", "wall", "ceiling"]
     mount: Frame = Frame()
     dimensions: tuple[PositiveLength, PositiveLength, PositiveLength]
@@ -237,8 +245,8 @@ class EffectorType(BaseModel):
 
     model_config = _STRICT
 
-    name: str = Field(min_length=1)
-    description: str = ""
+    name: Name
+    description: Description = ""
     kind: Literal["gripper", "suction", "magnetic", "tool"]
     tcp: Frame = Frame()
     dimensions: tuple[PositiveLength, PositiveLength, PositiveLength]
@@ -357,7 +365,7 @@ def _read_types(file: Path) -> Iterable[tuple[str, str, BaseModel]]:
     unknown = sorted(set(document) - set(_SECTIONS))
     if unknown:
         raise CatalogueError(
-            f"{file}: unknown table '{unknown[0]}'; expected only "
+            f"{file}: unknown table {shown_input(unknown[0])}; expected only "
             + ", ".join(f"[{s}.NAME]" for s in _SECTIONS)
         )
     for section, schema in _SECTIONS.items():
@@ -365,6 +373,11 @@ def _read_types(file: Path) -> Iterable[tuple[str, str, BaseModel]]:
         if not isinstance(entries, dict):
             raise CatalogueError(f"{file}: '{section}' must be a table of named types")
         for name, entry in entries.items():
+            if len(name) > MAX_NAME_CHARS:
+                raise CatalogueError(
+                    f"{file}: [{section}.{shown_input(name, 40)}]: a type name of {len(name):,} "
+                    f"characters; expected at most {MAX_NAME_CHARS}"
+                )
             if not isinstance(entry, dict):
                 raise CatalogueError(f"{file}: [{section}.{name}] must be a table")
             try:

@@ -9,13 +9,6 @@ from __future__ import annotations
 from modbot.errors import ModbotError
 
 
-def shown_input(value: object, limit: int = 80) -> str:
-    """A found value for a one-line error: its repr, cut to ``limit`` characters (a
-    mistyped file can put a megabyte in one field)."""
-    text = repr(value)
-    return text if len(text) <= limit else text[: limit - 1] + "…"
-
-
 class CatalogueError(ModbotError):
     """A module type file is unreadable or a type in it is invalid."""
 

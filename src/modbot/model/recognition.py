@@ -18,6 +18,7 @@ from modbot.model.catalogue import Catalogue, load_catalogue
 from modbot.model.chain import resolve_chain
 from modbot.model.closed_form import closed_form_solver
 from modbot.model.dh import axis_lines, derive_dh, zero_frames
+from modbot.model.errors import AssemblyError
 from modbot.model.ik import ChainKinematics, restart_table
 from modbot.model.links import build_links
 from modbot.model.robot import Robot
@@ -77,4 +78,7 @@ def load(
     assembly = load_assembly(path)
     if catalogue is None:
         catalogue = load_catalogue(*type_files, *assembly.types)
-    return recognise_structure(assembly, catalogue)
+    try:
+        return recognise_structure(assembly, catalogue)
+    except AssemblyError as error:  # name the file, as the assembly's own checks do
+        raise AssemblyError(f"{path}: {error}") from None

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from modbot.errors import shown_input
 from modbot.motion.errors import TrajectoryError
 
 COLUMNS = ("x", "y", "z", "t")
@@ -74,7 +75,8 @@ def parse_key_points_csv(text: str, source: str) -> KeyPoints:
     if missing or unknown or len(names) != len(set(names)):
         raise TrajectoryError(
             f"{source} line {header_line}: header must name the columns x, y, z, t once each "
-            f"(got {', '.join(names)}; missing {missing or 'none'}, unknown {unknown or 'none'})"
+            f"(got {shown_input(', '.join(names))}; missing {missing or 'none'}, unknown "
+            f"{shown_input(unknown) if unknown else 'none'})"
         )
     position = {name: names.index(name) for name in COLUMNS}
     values = []
