@@ -9,6 +9,7 @@ import pytest
 import modbot
 from modbot.model.assembly import Assembly
 from modbot.model.examples import EXAMPLES, chain_assembly, example_path
+from modbot.model.ik import ChainKinematics
 from modbot.model.robot import Robot
 from modbot.model.summary import describe, workspace_bounds
 
@@ -55,16 +56,16 @@ def test_inspect_evaluates_a_bounded_number_of_configurations(
 ) -> None:
     robot = _chain(count)
     calls = 0
-    original = Robot.fk
+    original = ChainKinematics.fk
 
-    def counting(self: Robot, q: object) -> object:
+    def counting(self: ChainKinematics, q: np.ndarray) -> np.ndarray:
         nonlocal calls
         calls += 1
-        return original(self, q)  # type: ignore[arg-type]
+        return original(self, q)
 
-    monkeypatch.setattr(Robot, "fk", counting)
+    monkeypatch.setattr(ChainKinematics, "fk", counting)
     summary = describe(robot)
-    assert calls <= 4096 + 256  # not 2ⁿ: 16 million corners at 24 modules
+    assert 0 < calls <= 4096 + 256  # not 2ⁿ: 16 million corners at 24 modules
     workspace = summary["workspace"]
     assert workspace["method"] == "sampled" and workspace["outer"]["method"] == "interval"
     assert len(summary["joints"]) == count

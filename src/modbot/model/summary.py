@@ -61,8 +61,10 @@ def workspace_bounds(robot: Robot, samples: int = _SAMPLES) -> WorkspaceBounds:
     configurations = corners if robot.geometry == "cartesian" else np.vstack(
         [corners, restart_table(low, high, samples)]
     )
-    points = np.array([robot.fk(q)[:3, 3] for q in configurations])
     kinematics = robot.kinematics
+    # The kernel directly: these configurations are within the limits by construction, so
+    # Robot.fk's argument checks would only add their cost 4,000 times.
+    points = np.array([kinematics.fk(np.ascontiguousarray(q))[:3, 3] for q in configurations])
     outer_lower, outer_upper = tool_point_box(
         kinematics.placements, kinematics.kinds, kinematics.tool, low, high
     )
