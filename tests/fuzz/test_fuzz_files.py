@@ -15,6 +15,7 @@ cases every time.
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 import tomllib
@@ -30,6 +31,7 @@ import modbot
 from modbot.errors import ModbotError
 from modbot.model.catalogue import shipped_catalogue_path
 from modbot.model.examples import EXAMPLES, example_path, examples_directory
+from modbot.motion import PointsOutsideWorkspaceError, validate_key_points
 from modbot.motion.keypoints import parse_key_points_csv
 from modbot.motion.planning import knots_from
 
@@ -106,8 +108,8 @@ def _replacement(draw: st.DrawFn, old: Any) -> Any:
         isinstance(v, int | float) and not isinstance(v, bool) for v in old
     ):
         return [-v for v in old]
-    if kind == "value":
-        return draw(st.sampled_from(INTERESTING_VALUES))
+    if kind == "value":  # a copy: a later mutation must not change the shared sample
+        return copy.deepcopy(draw(st.sampled_from(INTERESTING_VALUES)))
     return draw(st.sampled_from(INTERESTING_NUMBERS))
 
 
@@ -125,7 +127,7 @@ def mutated_document(draw: st.DrawFn, document: dict[str, Any]) -> dict[str, Any
             _delete(mutated, path)
         elif action == "add" and isinstance(_get(mutated, path), dict):
             _get(mutated, path)[draw(st.sampled_from(["extra", "mass", "range", "joint"]))] = \
-                draw(st.sampled_from(INTERESTING_NUMBERS + INTERESTING_VALUES))
+                copy.deepcopy(draw(st.sampled_from(INTERESTING_NUMBERS + INTERESTING_VALUES)))
         else:
             _set(mutated, path, _replacement(draw, _get(mutated, path)))
     return mutated
@@ -280,10 +282,18 @@ def test_mutated_catalogues(
     assert not problems, f"accepted a physically impossible catalogue {file}: {problems}"
 
 
+@pytest.fixture(scope="module")
+def cartesian() -> modbot.Robot:
+    return modbot.load(example_path("cartesian_3dof"))
+
+
 @pytest.mark.timeout(600)
 @FUZZ
 @given(data=st.data())
-def test_mutated_key_point_tables(data: st.DataObject, tmp_path: Path) -> None:
+def test_mutated_key_point_tables(
+    data: st.DataObject, tmp_path: Path, cartesian: modbot.Robot
+) -> None:
+    """Read, time-checked and checked against the workspace, as `modbot simulate` does."""
     source = examples_directory() / data.draw(
         st.sampled_from(["case_study_points.csv", "case_study_variant.csv"])
     )
@@ -328,7 +338,11 @@ def test_mutated_key_point_tables(data: st.DataObject, tmp_path: Path) -> None:
             str(file),
         )
         try:
-            return table, knots_from(table.times, None, len(table.times))
+            knots = knots_from(table.times, None, len(table.times))
+            rejected = validate_key_points(cartesian, table.points)
+            if rejected:
+                raise PointsOutsideWorkspaceError(tuple(rejected))
+            return table, knots
         except ModbotError as error:
             raise ModbotError(f"{file}: {error}") from None
 
