@@ -15,9 +15,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from modbot.errors import shown_input
 from modbot.motion.errors import TrajectoryError
 
 COLUMNS = ("x", "y", "z", "t")
+# The longest cell a number may take: 64 characters hold any float with all its digits.
+MAX_CELL_CHARS = 64
 
 # Table 5.1 (seed §5.2.1), metres, and its knot times, seconds. P4 is outside the 0.3 m strokes.
 TABLE_5_1_POINTS = (
@@ -50,7 +53,14 @@ def table_5_1() -> KeyPoints:
 
 def parse_key_points_csv(text: str, source: str) -> KeyPoints:
     """Read a key-point table; any problem names the file, the line and the column."""
-    rows = list(csv.reader(io.StringIO(text)))
+    reader = csv.reader(io.StringIO(text))
+    try:
+        rows = list(reader)
+    except csv.Error as error:  # e.g. a cell beyond the csv module's field size limit
+        raise TrajectoryError(
+            f"{source} line {reader.line_num}: not a readable CSV table ({error}); expected "
+            f"numbers of at most {MAX_CELL_CHARS} characters"
+        ) from None
     numbered = [
         (number, row)
         for number, row in enumerate(rows, start=1)
@@ -65,7 +75,8 @@ def parse_key_points_csv(text: str, source: str) -> KeyPoints:
     if missing or unknown or len(names) != len(set(names)):
         raise TrajectoryError(
             f"{source} line {header_line}: header must name the columns x, y, z, t once each "
-            f"(got {', '.join(names)}; missing {missing or 'none'}, unknown {unknown or 'none'})"
+            f"(got {shown_input(', '.join(names))}; missing {missing or 'none'}, unknown "
+            f"{shown_input(unknown) if unknown else 'none'})"
         )
     position = {name: names.index(name) for name in COLUMNS}
     values = []
@@ -77,6 +88,11 @@ def parse_key_points_csv(text: str, source: str) -> KeyPoints:
         record = []
         for name in COLUMNS:
             cell = row[position[name]].strip()
+            if len(cell) > MAX_CELL_CHARS:
+                raise TrajectoryError(
+                    f"{source} line {number}, column {name!r}: a cell of {len(cell):,} "
+                    f"characters; expected a number of at most {MAX_CELL_CHARS}"
+                )
             try:
                 value = float(cell)
             except ValueError:
