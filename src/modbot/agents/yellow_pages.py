@@ -19,13 +19,13 @@ Talk to it with `YellowPagesClient` (``agent.yellow_pages(directory)``).
 from __future__ import annotations
 
 import asyncio
-import operator
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 from modbot.agents.agent import Agent
 from modbot.agents.aid import AgentId, as_agent_id
+from modbot.agents.directory_index import DirectoryIndex, area_contains, check_constraints
 from modbot.agents.errors import AgentError, ProtocolError, SkillError
 from modbot.agents.message import AclMessage, JSONValue, Performative
 from modbot.agents.skills import Skill, SkillSpec, native_skill
@@ -34,8 +34,6 @@ from modbot.agents.subscription import Subscription, notify
 #: The notice topic of joins, updates and leaves.
 MEMBERSHIP = "membership"
 DEFAULT_LEASE = 1.0
-
-_OPERATORS = ("==", "!=", "<", "<=", ">", ">=", "in")
 
 
 @dataclass
@@ -92,52 +90,6 @@ class Registration:
         )
 
 
-def area_contains(area: str, inner: str, nested: bool = True) -> bool:
-    """Whether area ``inner`` is ``area`` or (when ``nested``) lies below it."""
-    return inner == area or (nested and inner.startswith(area + "/"))
-
-
-def check_constraints(where: JSONValue) -> dict[str, Any]:
-    """Validate a search's parameter constraints; raises `SkillError` naming the bad one.
-
-    ``{"stroke_mm": 300}`` means equality; ``{"stroke_mm": {">=": 200, "<": 400}}`` applies
-    each operator (``== != < <= > >= in``).
-    """
-    if where is None:
-        return {}
-    if not isinstance(where, dict):
-        raise SkillError(f"search constraints: expected an object, got {where!r}")
-    for key, condition in where.items():
-        if isinstance(condition, dict):
-            for op in condition:
-                if op not in _OPERATORS:
-                    raise SkillError(
-                        f"search constraint on {key!r}: unknown operator {op!r}; "
-                        f"expected one of {', '.join(_OPERATORS)}"
-                    )
-    return where
-
-
-def _satisfies(value: Any, condition: Any) -> bool:
-    if not isinstance(condition, dict):
-        return bool(value == condition)
-    try:
-        return all(_COMPARE[op](value, bound) for op, bound in condition.items())
-    except TypeError:
-        return False
-
-
-_COMPARE: dict[str, Any] = {
-    "==": operator.eq,
-    "!=": operator.ne,
-    "<": operator.lt,
-    "<=": operator.le,
-    ">": operator.gt,
-    ">=": operator.ge,
-    "in": lambda value, bound: isinstance(bound, list) and value in bound,
-}
-
-
 class YellowPages(Agent):
     """The directory agent of one root area.
 
@@ -159,8 +111,9 @@ class YellowPages(Agent):
         self.area = area
         self.max_lease = max_lease
         self.default_lease = default_lease
-        self.registrations: dict[str, Registration] = {}
-        self._by_skill: dict[str, dict[str, Registration]] = {}
+        self._index = DirectoryIndex()
+        #: agent name → registration, in registration order (read-only: use add/remove)
+        self.registrations = self._index.registrations
         self._sweep: asyncio.Handle | None = None
         self._sweep_at = float("inf")
         self.notice_topics.add(MEMBERSHIP)
@@ -179,35 +132,18 @@ class YellowPages(Agent):
         registration.areas = tuple(self._area_of(a) for a in registration.areas) or (self.area,)
         registration.lease = min(registration.lease, self.max_lease)
         registration.expires = self.clock.now() + registration.lease
-        name = registration.agent.name
-        previous = self.registrations.get(name)
-        if previous is not None:
-            self._unindex(previous)
-        self.registrations[name] = registration
-        for spec in registration.skills:
-            self._by_skill.setdefault(spec.name, {})[name] = registration
+        previous = self._index.add(registration)
         self._arm(registration.expires)
         self._announce("update" if previous is not None else "join", registration, "registered")
         return registration
 
     def remove(self, agent: AgentId | str, reason: str) -> bool:
         """Drop an agent's registration and tell subscribers why; False if unknown."""
-        name = as_agent_id(agent).name
-        registration = self.registrations.pop(name, None)
+        registration = self._index.remove(as_agent_id(agent).name)
         if registration is None:
             return False
-        self._unindex(registration)
         self._announce("leave", registration, reason)
         return True
-
-    def _unindex(self, registration: Registration) -> None:
-        name = registration.agent.name
-        for spec in registration.skills:
-            holders = self._by_skill.get(spec.name)
-            if holders is not None:
-                holders.pop(name, None)
-                if not holders:
-                    del self._by_skill[spec.name]
 
     def find(
         self,
@@ -217,28 +153,8 @@ class YellowPages(Agent):
         nested: bool = True,
     ) -> list[Registration]:
         """Registrations offering ``skill`` whose skill parameters meet ``where``, in ``area``."""
-        if skill is None:
-            candidates: Any = self.registrations.values()
-        else:
-            candidates = self._by_skill.get(skill, {}).values()
         scope = area if area is not None else self.area
-        everywhere = scope == self.area and nested
-        found = []
-        for registration in candidates:
-            if not everywhere and not any(
-                area_contains(scope, a, nested) for a in registration.areas
-            ):
-                continue
-            if where:
-                spec = registration.skill(skill) if skill is not None else None
-                values = spec.parameters if spec is not None else registration.properties
-                if not all(
-                    key in values and _satisfies(values[key], condition)
-                    for key, condition in where.items()
-                ):
-                    continue
-            found.append(registration)
-        return found
+        return self._index.find(skill, where, scope, nested, scope == self.area and nested)
 
     # -- leases -----------------------------------------------------------------------------
     def _arm(self, when: float) -> None:
