@@ -65,6 +65,8 @@ class Platform:
         self.started = False
         self.stats = {"sent": 0, "delivered": 0, "undeliverable": 0, "malformed": 0}
         self._agents: dict[str, Agent] = {}
+        #: the agents told when another agent vanishes (see `watch_departures`)
+        self._watchers: dict[str, Agent] = {}
         self._renewals: dict[AgentId, dict[str, tuple[float, Callable[[], Awaitable[None]]]]] = {}
         self._renewer: asyncio.Task[None] | None = None
 
@@ -143,6 +145,7 @@ class Platform:
             raise PlatformError(f"platform {self.name}: an agent {agent.name!r} already exists")
         self.transport.attach(agent.aid)
         self._agents[agent.name] = agent
+        self._watch_if_it_reacts(agent)
         try:
             await agent._start(self)
         except Exception as error:
@@ -153,9 +156,26 @@ class Platform:
             ) from error
         return agent
 
+    def watch_departures(self, agent: Agent) -> None:
+        """Tell local ``agent`` about every agent that vanishes from now on.
+
+        Only agents that react are told (those overriding `Agent.on_agent_gone`, and those
+        holding subscriptions, which the subscribe responder registers here): telling every
+        agent about every departure made deleting n agents cost n² calls.
+        """
+        if self._agents.get(agent.name) is agent:
+            self._watchers[agent.name] = agent
+
+    def _watch_if_it_reacts(self, agent: Agent) -> None:
+        if type(agent).on_agent_gone is not Agent.on_agent_gone or any(
+            agent._subscribers.values()
+        ):
+            self._watchers[agent.name] = agent
+
     def _forget(self, agent: Agent) -> None:
         if self._agents.get(agent.name) is agent:
             del self._agents[agent.name]
+            self._watchers.pop(agent.name, None)
             for leases in self._renewals.values():
                 leases.pop(agent.name, None)
             self.transport.detach(agent.aid)
@@ -165,12 +185,14 @@ class Platform:
         """Free ``agent``'s name while it migrates (the new copy takes it over)."""
         if self._agents.get(agent.name) is agent:
             del self._agents[agent.name]
+            self._watchers.pop(agent.name, None)
             self.transport.detach(agent.aid)
 
     def _reclaim_name(self, agent: Agent) -> None:
         """Undo `_release_name` after a failed migration."""
         self.transport.attach(agent.aid)
         self._agents[agent.name] = agent
+        self._watch_if_it_reacts(agent)
 
     # -- messages -------------------------------------------------------------------------
     def send(self, message: AclMessage) -> None:
@@ -249,7 +271,7 @@ class Platform:
         )
 
     def _on_agent_gone(self, gone: AgentId) -> None:
-        for agent in list(self._agents.values()):
+        for agent in list(self._watchers.values()):
             forget_subscriber(agent, gone)
             agent.on_agent_gone(gone)
 

@@ -271,6 +271,7 @@ def respond(agent: Agent, message: AclMessage) -> bool:
         agent.reply(message, Performative.REFUSE, {"reason": refusal})
         return True
     agent._subscribers.setdefault(topic, {})[message.conversation_id or ""] = message
+    agent.platform.watch_departures(agent)  # to drop the subscriber if it vanishes
     agent.reply(message, Performative.AGREE, {"topic": topic})
     agent.on_subscribed(topic, args, message)
     return True
