@@ -58,27 +58,37 @@ def build_pinocchio_model(
 
 
 class RigidBodyDynamics:
-    """H(q), C(q, q̇), g(q) and inverse dynamics, each from its arguments alone."""
+    """H(q), C(q, q̇), g(q) and inverse dynamics, each from its arguments alone.
+
+    The arrays pinocchio's Python bindings return are fresh copies (the mass matrix with
+    its lower triangle already filled), so they are handed out as they are: these wrappers
+    are called on every planning grid point and control step, and an extra copy or
+    symmetrisation cost more than the algorithm itself at a few joints.
+    """
 
     def __init__(self, model: pin.Model) -> None:
         self.model = model
         self._scratch = threading.local()
 
     def _data(self) -> pin.Data:
-        data = getattr(self._scratch, "data", None)
-        if data is None:
+        try:
+            data: pin.Data = self._scratch.data
+        except AttributeError:
             data = self._scratch.data = self.model.createData()
         return data
 
     def mass_matrix(self, q: Matrix) -> Matrix:
-        upper = pin.crba(self.model, self._data(), q)
-        return np.triu(upper) + np.triu(upper, 1).T
+        result: Matrix = pin.crba(self.model, self._data(), q)
+        return result
 
     def coriolis(self, q: Matrix, qd: Matrix) -> Matrix:
-        return np.array(pin.computeCoriolisMatrix(self.model, self._data(), q, qd))
+        result: Matrix = pin.computeCoriolisMatrix(self.model, self._data(), q, qd)
+        return result
 
     def gravity_torques(self, q: Matrix) -> Matrix:
-        return np.array(pin.computeGeneralizedGravity(self.model, self._data(), q))
+        result: Matrix = pin.computeGeneralizedGravity(self.model, self._data(), q)
+        return result
 
     def inverse_dynamics(self, q: Matrix, qd: Matrix, qdd: Matrix) -> Matrix:
-        return np.array(pin.rnea(self.model, self._data(), q, qd, qdd))
+        result: Matrix = pin.rnea(self.model, self._data(), q, qd, qdd)
+        return result

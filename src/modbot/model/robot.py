@@ -10,6 +10,7 @@ Naming: `robot.gravity(q)` is the issue's gravity *torque* vector g(q) (alias
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -47,6 +48,7 @@ class Robot:
         self.links = links
         self.tool_link = tool_link
         self.n = len(links)
+        self._shape = (self.n,)
         self.joint_types = tuple(link.joint for link in links)
         self.dh: tuple[DHRow, ...] = dh_model.rows
         self.base_transform = dh_model.base_transform
@@ -84,6 +86,15 @@ class Robot:
     # -- kinematics ------------------------------------------------------------------------
 
     def _q(self, q: object, name: str = "q") -> Matrix:
+        """``q`` as a C-contiguous float vector of n finite values, else a clear error.
+
+        The common case, such an array already, is recognised in well under a microsecond
+        (the sum of finite values is finite unless it overflows, and then the full check
+        below decides), because dynamics and kinematics are called in inner loops.
+        """
+        if (type(q) is np.ndarray and q.shape == self._shape and q.dtype == np.float64
+                and q.flags.c_contiguous and math.isfinite(sum(q.tolist()))):
+            return q
         array = np.asarray(q, dtype=float)
         if array.shape != (self.n,) or not np.all(np.isfinite(array)):
             raise ModbotError(
