@@ -255,6 +255,44 @@ def _damped_step(jac, error, rows, damping, normal, rhs, step):  # type: ignore[
 
 
 @njit(cache=True)
+def _clamped_step(jac, error, rows, damping, q, lower, upper, scale, weighted,  # type: ignore[no-untyped-def]
+                  residual, normal, rhs, step):
+    """A damped least-squares step for a redundant chain that keeps every joint in range.
+
+    The step is the minimum-norm one in range-normalised units (each joint's half range
+    counts as 1), so a 0.3 m linear axis and a ±135° rotary one share the motion by how
+    much room they have. A joint the step would carry past a limit is fixed at that limit
+    and the rest of the error solved again over the remaining joints (at most n rounds):
+    the redundancy then moves the other joints instead of stalling against the limit.
+    """
+    n = step.shape[0]
+    for r in range(rows):
+        residual[r] = error[r]
+        for k in range(n):
+            weighted[r, k] = jac[r, k] * scale[k]
+    fixed = np.zeros(n, dtype=np.bool_)
+    moves = np.zeros(n)
+    for _ in range(n + 1):  # each round fixes a joint or ends
+        _damped_step(weighted, residual, rows, damping, normal, rhs, step)
+        violated = False
+        for k in range(n):
+            if fixed[k]:
+                continue
+            target = q[k] + step[k] * scale[k]
+            if target < lower[k] or target > upper[k]:
+                fixed[k] = True
+                violated = True
+                moves[k] = (lower[k] if target < lower[k] else upper[k]) - q[k]
+                for r in range(rows):
+                    residual[r] -= jac[r, k] * moves[k]
+                    weighted[r, k] = 0.0
+        if not violated:
+            break
+    for k in range(n):
+        step[k] = moves[k] if fixed[k] else step[k] * scale[k]
+
+
+@njit(cache=True)
 def solve(placements, kinds, tool, target, position_only, first, starts, lower, upper,  # type: ignore[no-untyped-def]
           tolerance, rotation_tolerance, max_iterations, method):
     """Iterate from each start in turn until one converges within the joint limits.
@@ -277,6 +315,15 @@ def solve(placements, kinds, tool, target, position_only, first, starts, lower, 
     rhs = np.empty(n)
     step = np.empty(n)
     q = np.empty(n)
+    # More joints than task rows: damped least squares in range-normalised joint units with
+    # the joints that would leave their range clamped at it (see _clamped_step).
+    redundant = method == DLS and n > rows
+    half_ranges = np.empty(n)
+    for k in range(n):
+        half = 0.5 * (upper[k] - lower[k])
+        half_ranges[k] = half if half > 0.0 and math.isfinite(half) else 1.0
+    weighted = np.empty((6, n))
+    residual = np.empty(6)
     best_q = first.copy()
     best_cost = np.inf
     best_position = np.inf
@@ -337,10 +384,14 @@ def solve(placements, kinds, tool, target, position_only, first, starts, lower, 
                 energy = 0.0
                 for r in range(rows):
                     energy += error[r] * error[r]
-                _damped_step(jac, error, rows, 0.5 * energy + 1e-9, normal, rhs, step)
+                if redundant:
+                    _clamped_step(jac, error, rows, 0.5 * energy + 1e-9, q, lower, upper,
+                                  half_ranges, weighted, residual, normal, rhs, step)
+                else:
+                    _damped_step(jac, error, rows, 0.5 * energy + 1e-9, normal, rhs, step)
             for k in range(n):
                 q[k] += step[k]
-                if clipping:
+                if clipping or redundant:
                     q[k] = min(max(q[k], lower[k]), upper[k])
     return best_q, False, iterations, best_position, best_rotation
 
