@@ -58,37 +58,23 @@ def build_pinocchio_model(
 
 
 class RigidBodyDynamics:
-    """H(q), C(q, q̇), g(q) and inverse dynamics, each from its arguments alone.
+    """The pinocchio model of a robot and one scratch `Data` per thread to evaluate it on.
 
-    The arrays pinocchio's Python bindings return are fresh copies (the mass matrix with
-    its lower triangle already filled), so they are handed out as they are: these wrappers
-    are called on every planning grid point and control step, and an extra copy or
-    symmetrisation cost more than the algorithm itself at a few joints.
+    `Robot` calls pinocchio's ``crba``, ``computeCoriolisMatrix``,
+    ``computeGeneralizedGravity`` and ``rnea`` directly on these, handing out the arrays
+    they return: pinocchio's Python bindings return fresh copies (the mass matrix with its
+    lower triangle already filled), and at a few joints one more copy, symmetrisation or
+    Python call cost as much as the algorithm itself.
     """
 
     def __init__(self, model: pin.Model) -> None:
         self.model = model
         self._scratch = threading.local()
 
-    def _data(self) -> pin.Data:
+    def data(self) -> pin.Data:
+        """This thread's scratch data (created on first use)."""
         try:
             data: pin.Data = self._scratch.data
         except AttributeError:
             data = self._scratch.data = self.model.createData()
         return data
-
-    def mass_matrix(self, q: Matrix) -> Matrix:
-        result: Matrix = pin.crba(self.model, self._data(), q)
-        return result
-
-    def coriolis(self, q: Matrix, qd: Matrix) -> Matrix:
-        result: Matrix = pin.computeCoriolisMatrix(self.model, self._data(), q, qd)
-        return result
-
-    def gravity_torques(self, q: Matrix) -> Matrix:
-        result: Matrix = pin.computeGeneralizedGravity(self.model, self._data(), q)
-        return result
-
-    def inverse_dynamics(self, q: Matrix, qd: Matrix, qdd: Matrix) -> Matrix:
-        result: Matrix = pin.rnea(self.model, self._data(), q, qd, qdd)
-        return result

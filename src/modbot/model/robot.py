@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from modbot.errors import ModbotError
 from modbot.model import kernels
@@ -25,6 +26,30 @@ from modbot.model.dynamics import RigidBodyDynamics, build_pinocchio_model
 from modbot.model.ik import ChainKinematics, Containment, IKResult, containment, solve
 from modbot.model.links import LinkSpec, ToolSpec
 from modbot.model.transforms import Matrix
+
+_FLOAT64 = np.dtype(np.float64)
+
+
+def _ready(shape: tuple[int], q: object, qd: object = None, qdd: object = None) -> bool:
+    """Whether ``q`` (and ``qd``, ``qdd`` when given) are float64 arrays of ``shape`` already,
+    all finite.
+
+    The common case in inner loops (planning grids, control steps), recognised in a few
+    hundred nanoseconds: a sum of finite values is finite unless it overflows, and then
+    the full check of `Robot._q` decides. False sends the caller to that check.
+    """
+    if type(q) is not np.ndarray or q.dtype is not _FLOAT64 or q.shape != shape:
+        return False
+    if qd is None:
+        return math.isfinite(sum(q.tolist()))
+    for vector in (qd, qdd) if qdd is not None else (qd,):
+        if type(vector) is not np.ndarray or vector.dtype is not _FLOAT64 \
+                or vector.shape != shape:
+            return False
+    total = sum(q.tolist()) + sum(qd.tolist())  # type: ignore[attr-defined]
+    if qdd is not None:
+        total += sum(qdd.tolist())  # type: ignore[attr-defined]
+    return math.isfinite(total)
 
 
 class Robot:
@@ -86,15 +111,9 @@ class Robot:
     # -- kinematics ------------------------------------------------------------------------
 
     def _q(self, q: object, name: str = "q") -> Matrix:
-        """``q`` as a C-contiguous float vector of n finite values, else a clear error.
-
-        The common case, such an array already, is recognised in well under a microsecond
-        (the sum of finite values is finite unless it overflows, and then the full check
-        below decides), because dynamics and kinematics are called in inner loops.
-        """
-        if (type(q) is np.ndarray and q.shape == self._shape and q.dtype == np.float64
-                and q.flags.c_contiguous and math.isfinite(sum(q.tolist()))):
-            return q
+        """``q`` as a C-contiguous float vector of n finite values, else a clear error."""
+        if _ready(self._shape, q) and q.flags.c_contiguous:  # type: ignore[attr-defined]
+            return q  # type: ignore[return-value]
         array = np.asarray(q, dtype=float)
         if array.shape != (self.n,) or not np.all(np.isfinite(array)):
             raise ModbotError(
@@ -154,22 +173,36 @@ class Robot:
         return containment(self._kinematics, point)
 
     # -- dynamics --------------------------------------------------------------------------
+    # pinocchio is called here directly, on the scratch data of this thread: each layer of
+    # Python call costs as much as a 3-joint algorithm (see RigidBodyDynamics).
 
     def mass_matrix(self, q: Sequence[float] | Matrix) -> Matrix:
         """H(q) (n, n), symmetric positive definite."""
-        return self._dynamics.mass_matrix(self._q(q))
+        if not _ready(self._shape, q):
+            q = self._q(q)
+        dynamics = self._dynamics
+        result: Matrix = pin.crba(dynamics.model, dynamics.data(), q)
+        return result
 
     def coriolis(self, q: Sequence[float] | Matrix, qd: Sequence[float] | Matrix) -> Matrix:
         """C(q, q̇) (n, n) such that C·q̇ is the Coriolis and centrifugal term."""
-        return self._dynamics.coriolis(self._q(q), self._q(qd, "qd"))
+        if not _ready(self._shape, q, qd):
+            q, qd = self._q(q), self._q(qd, "qd")
+        dynamics = self._dynamics
+        result: Matrix = pin.computeCoriolisMatrix(dynamics.model, dynamics.data(), q, qd)
+        return result
 
     def gravity(self, q: Sequence[float] | Matrix) -> Matrix:
         """g(q) (n,): joint forces/torques that hold the robot still against gravity."""
-        return self._dynamics.gravity_torques(self._q(q))
+        if not _ready(self._shape, q):
+            q = self._q(q)
+        dynamics = self._dynamics
+        result: Matrix = pin.computeGeneralizedGravity(dynamics.model, dynamics.data(), q)
+        return result
 
     def gravity_torques(self, q: Sequence[float] | Matrix) -> Matrix:
         """Same as `gravity(q)`, under a name that cannot be mistaken for the vector."""
-        return self._dynamics.gravity_torques(self._q(q))
+        return self.gravity(q)
 
     def inverse_dynamics(
         self,
@@ -178,7 +211,11 @@ class Robot:
         qdd: Sequence[float] | Matrix,
     ) -> Matrix:
         """τ = H(q)·q̈ + C(q, q̇)·q̇ + g(q) (n,), N or N·m."""
-        return self._dynamics.inverse_dynamics(self._q(q), self._q(qd, "qd"), self._q(qdd, "qdd"))
+        if not _ready(self._shape, q, qd, qdd):
+            q, qd, qdd = self._q(q), self._q(qd, "qd"), self._q(qdd, "qdd")
+        dynamics = self._dynamics
+        result: Matrix = pin.rnea(dynamics.model, dynamics.data(), q, qd, qdd)
+        return result
 
     # -- export ----------------------------------------------------------------------------
 
