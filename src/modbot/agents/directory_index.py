@@ -284,10 +284,14 @@ class DirectoryIndex:
         residual = _residual(where or {}, used)
         check_skill = source == "area" and skill is not None
         check_area = source != "area" and not everywhere
-        found = [
-            registration for registration in best
-            if self._meets(registration, skill, residual, scope, nested, check_skill, check_area)
-        ]
+        if residual or check_skill or check_area:
+            found = [
+                registration for registration in best
+                if self._meets(registration, skill, residual, scope, nested, check_skill,
+                               check_area)
+            ]
+        else:
+            found = list(best)  # the chosen index answered the whole question
         if source == "base":
             return found  # already in scan order
         return self._in_scan_order(found, base, skill is None)
@@ -323,7 +327,7 @@ class DirectoryIndex:
         if len(found) * max(1, len(found).bit_length()) < len(base):
             found.sort(key=lambda r: place[r.agent.name])
             return found
-        chosen = {id(r) for r in found}
+        chosen = set(map(id, found))
         return [r for r in base.values() if id(r) in chosen]
 
 

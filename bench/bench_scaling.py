@@ -1,0 +1,306 @@
+"""Costs that grow with the work, each next to its anchor measured in the same run.
+
+* dynamics wrappers (`mass_matrix`, `coriolis`, `gravity`, `inverse_dynamics`) on generated
+  chains of 3 to 12 modules, against raw pinocchio (`crba`, `computeCoriolisMatrix`,
+  `computeGeneralizedGravity`, `rnea`) on the exported URDF; results compared to 1e-12;
+* yellow-pages search with a parameter constraint among 100 / 1,000 / 10,000 registrations
+  (over the whole directory and narrowed to one area, and at several selectivities),
+  against a plain Python list scan asking the same question;
+* `Platform.stop()` with 1,000 / 5,000 agents, against the start-up of the same agents;
+* `robot.ik(pose)` on generated chains of 6 / 8 / 10 / 12 modules (every answer verified by
+  pinocchio on the URDF and within the limits), against Robotics Toolbox `ik_LM` on an ETS
+  built from modbot's DH table, and against modbot's own 6-module median;
+* recognition of n modules, against n times the per-module cost at 3 modules.
+
+Every generated chain's Jacobian is checked for rank min(n, 6) first. µs figures are the
+median over batches of calls (each batch timed as a whole, in thread CPU time; ours and the
+anchor's batches alternate); IK figures are per call and platform figures per run, also
+in thread CPU time (the platform runs on one thread). The machine's load average is
+reported with them.
+
+    python bench/bench_scaling.py [--quick] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import sys
+import time
+from collections.abc import Callable
+from functools import partial
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+import modbot
+from bench_model import RTB_TOLERANCE, Verifier, rtb_robot
+from modbot.agents import Agent, Platform, TickerBehaviour
+from modbot.agents.aid import AgentId
+from modbot.agents.skills import SkillSpec
+from modbot.agents.yellow_pages import Registration, YellowPages
+from modbot.model.generated import serial_chain
+
+TIME_LIMIT = 20.0  # s, a bound on every timed loop
+
+
+def batches(call: Callable[[], Any], number: int, repeats: int) -> list[float]:
+    """CPU µs per call (this thread's) of each of ``repeats`` batches of ``number`` calls.
+
+    Thread CPU time, not wall time: on this shared machine (load 10-25 on 2 cores) wall
+    time mostly measures the wait for a core.
+    """
+    times = []
+    for _ in range(repeats):
+        start = time.thread_time()
+        for _ in range(number):
+            call()
+        times.append((time.thread_time() - start) / number * 1e6)
+    return times
+
+
+def paired(ours: Callable[[], Any], anchor: Callable[[], Any], number: int,
+           repeats: int) -> dict[str, float]:
+    """Both timed in alternating batches (same load for both); median µs and their ratio."""
+    mine, theirs = [], []
+    for _ in range(repeats):
+        mine += batches(ours, number, 1)
+        theirs += batches(anchor, number, 1)
+    a, b = float(np.median(mine)), float(np.median(theirs))
+    return {"modbot_us": a, "anchor_us": b, "ratio": a / b}
+
+
+def chain(n: int) -> modbot.Robot:
+    robot = modbot.recognise_structure(serial_chain(n), modbot.load_catalogue())
+    rng = np.random.default_rng(n)
+    low, high = robot.joint_limits[:, 0], robot.joint_limits[:, 1]
+    ranks = {int(np.linalg.matrix_rank(robot.jacobian(rng.uniform(low, high))))
+             for _ in range(50)}
+    if ranks != {min(n, 6)}:
+        raise SystemExit(f"generated chain of {n} modules: Jacobian ranks {ranks}, "
+                         f"expected {min(n, 6)}")
+    return robot
+
+
+# -- dynamics -------------------------------------------------------------------------------
+def dynamics_section(sizes: list[int], number: int, repeats: int) -> dict[str, Any]:
+    return {str(n): dynamics_row(n, number, repeats) for n in sizes}
+
+
+def dynamics_row(n: int, number: int, repeats: int) -> dict[str, Any]:
+    robot = chain(n)
+    model = pin.buildModelFromXML(robot.to_urdf())
+    model.gravity.linear = robot.gravity_vector
+    data = model.createData()
+    rng = np.random.default_rng(10 + n)
+    q = rng.uniform(robot.joint_limits[:, 0], robot.joint_limits[:, 1])
+    qd, qdd = rng.normal(size=n), rng.normal(size=n)
+    pairs = {
+        "mass_matrix": (lambda: robot.mass_matrix(q), lambda: pin.crba(model, data, q)),
+        "coriolis": (lambda: robot.coriolis(q, qd),
+                     lambda: pin.computeCoriolisMatrix(model, data, q, qd)),
+        "gravity": (lambda: robot.gravity(q),
+                    lambda: pin.computeGeneralizedGravity(model, data, q)),
+        "inverse_dynamics": (lambda: robot.inverse_dynamics(q, qd, qdd),
+                             lambda: pin.rnea(model, data, q, qd, qdd)),
+    }
+    row: dict[str, Any] = {}
+    for name, (ours, anchor) in pairs.items():
+        row[name] = paired(ours, anchor, number, repeats)
+        row[name]["max_difference"] = float(np.max(np.abs(ours() - anchor())))
+    return row
+
+
+# -- yellow pages ---------------------------------------------------------------------------
+async def yellow_pages_section(sizes: list[int], repeats: int) -> dict[str, Any]:
+    """find() against a plain scan over the same registrations, as plain records."""
+    return {str(size): await yellow_pages_row(size, repeats) for size in sizes}
+
+
+async def yellow_pages_row(size: int, repeats: int) -> dict[str, Any]:
+    platform = Platform("yp-scaling")
+    await platform.start()
+    directory = await platform.add_agent(YellowPages("yp", area="line", max_lease=3600))
+    assert isinstance(directory, YellowPages)
+    records = []
+    for index in range(size):
+        parameters = {"stroke_mm": 100 + index % 400, "kind": "linear"}
+        area = f"line/robot{index % 20}"
+        directory.add(Registration(
+            AgentId(f"m{index}"),
+            (SkillSpec("move", parameters=parameters), SkillSpec(f"skill{index % 50}")),
+            (area,), 3600.0,
+        ))
+        records.append({"name": f"m{index}", "skills": {"move": parameters,
+                        f"skill{index % 50}": {}}, "areas": [area]})
+
+    def scan(bound: int, area: str | None) -> list[str]:
+        return [r["name"] for r in records
+                if "move" in r["skills"] and "stroke_mm" in r["skills"]["move"]
+                and r["skills"]["move"]["stroke_mm"] >= bound
+                and (area is None or any(a == area or a.startswith(area + "/")
+                                         for a in r["areas"]))]
+
+    row: dict[str, Any] = {}
+    # The issue's query (2.5 % match), then broader ones, then one area of 20.
+    for label, bound, area in [("stroke>=490", 490, None), ("stroke>=400", 400, None),
+                               ("stroke>=100 (all)", 100, None),
+                               ("stroke>=490 in one area", 490, "line/robot7")]:
+        where = {"stroke_mm": {">=": bound}}
+        found = [r.agent.name for r in directory.find("move", where, area)]
+        if found != scan(bound, area):
+            raise SystemExit(f"yellow pages {size}: {label} differs from the plain scan")
+        number = max(1, 20_000 // size)
+        row[label] = paired(partial(directory.find, "move", where, area),
+                            partial(scan, bound, area), number, repeats)
+        row[label]["matches"] = len(found)
+    await platform.stop()
+    return row
+
+
+# -- platform stop --------------------------------------------------------------------------
+class Ticking(Agent):
+    async def setup(self) -> None:
+        self.add_behaviour(TickerBehaviour(0.5))
+
+
+async def stop_section(sizes: list[int]) -> dict[str, Any]:
+    rows: dict[str, Any] = {}
+    for size in sizes:
+        platform = Platform("stop-scaling")
+        await platform.start()
+        await platform.add_agent(YellowPages("yp", area="line"))
+        started = time.thread_time()
+        for index in range(size):
+            await platform.add_agent(Ticking(f"a{index}"))
+        start_s = time.thread_time() - started
+        started = time.thread_time()
+        await platform.stop()
+        stop_s = time.thread_time() - started
+        left = [t for t in asyncio.all_tasks() if t is not asyncio.current_task()]
+        rows[str(size)] = {"start_s": start_s, "stop_s": stop_s, "ratio": stop_s / start_s,
+                           "tasks_left": len(left)}
+    return rows
+
+
+# -- inverse kinematics ---------------------------------------------------------------------
+def ik_section(sizes: list[int], count: int) -> dict[str, Any]:
+    rows = {str(n): ik_row(n, count) for n in sizes}
+    six = rows[str(sizes[0])]["modbot"]["median_us"]
+    for row in rows.values():
+        row["ratio_vs_6_modules"] = row["modbot"]["median_us"] / six
+    return rows
+
+
+def ik_row(n: int, count: int) -> dict[str, Any]:
+    robot = chain(n)
+    verifier = Verifier(robot)
+    ets = rtb_robot(robot).ets()
+    rng = np.random.default_rng(100 + n)
+    low, high = robot.joint_limits[:, 0], robot.joint_limits[:, 1]
+    targets = [robot.fk(rng.uniform(low, high)) for _ in range(count)]
+    middle = (low + high) / 2
+    np.testing.assert_allclose(ets.eval(middle), robot.fk(middle), atol=1e-9)  # same robot
+    robot.ik(targets[0], strict=False)  # compile before timing
+    row: dict[str, Any] = {}
+    for name, solve in [
+        ("modbot", lambda t: robot.ik(t, strict=False)),
+        ("rtb_ik_LM", lambda t: ets.ik_LM(t, tol=RTB_TOLERANCE)),
+    ]:
+        times, iterations, verified = [], [], 0
+        deadline = time.perf_counter() + TIME_LIMIT
+        for target in targets:
+            started = time.thread_time()
+            answer = solve(target)
+            times.append((time.thread_time() - started) * 1e6)
+            if name == "modbot":
+                q = answer.q if answer.converged else None
+                iterations.append(answer.iterations)
+            else:
+                q = answer.q if answer.success else None
+                iterations.append(answer.iterations)
+            verified += verifier.reaches(q, target)
+            if time.perf_counter() > deadline:
+                break
+        row[name] = {"median_us": float(np.median(times)),
+                     "p99_us": float(np.percentile(times, 99)),
+                     "median_iterations": float(np.median(iterations)),
+                     "success_rate": verified / len(times), "targets": len(times)}
+    row["ratio_vs_ik_LM"] = row["modbot"]["median_us"] / row["rtb_ik_LM"]["median_us"]
+    return row
+
+
+# -- recognition ----------------------------------------------------------------------------
+def recognition_section(sizes: list[int], repeats: int) -> dict[str, Any]:
+    catalogue = modbot.load_catalogue()
+    assemblies = {n: serial_chain(n) for n in sizes}
+    rows: dict[str, Any] = {}
+    for n in sizes:
+        times = batches(partial(modbot.recognise_structure, assemblies[n], catalogue), 1,
+                        repeats)
+        rows[str(n)] = {"ms": float(np.median(times)) / 1000}
+    per_module = rows[str(sizes[0])]["ms"] / sizes[0]
+    for n, row in zip(sizes, rows.values(), strict=True):
+        row["linear_anchor_ms"] = per_module * n
+        row["ratio"] = row["ms"] / row["linear_anchor_ms"]
+    return rows
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer sizes and samples (≤ 30 s)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    args = parser.parse_args()
+    quick = args.quick
+    load_before = os.getloadavg()
+    report: dict[str, Any] = {
+        "dynamics": dynamics_section([3, 6, 9, 12] if quick else list(range(3, 13)),
+                                     200 if quick else 1000, 5 if quick else 15),
+        "yellow_pages": asyncio.run(yellow_pages_section([100, 1000, 10_000], 3 if quick else 9)),
+        "platform_stop": asyncio.run(stop_section([1000, 2000] if quick else [1000, 5000])),
+        "ik": ik_section([6, 8, 10, 12], 60 if quick else 1000),
+        "recognition": recognition_section([3, 6, 9, 12], 5 if quick else 30),
+        "load_average": [load_before, os.getloadavg()],
+        "cpus": os.cpu_count(),
+    }
+    if args.json:
+        print(json.dumps(report))
+    else:
+        print_report(report)
+    return 0
+
+
+def print_report(report: dict[str, Any]) -> None:
+    print(f"load average before/after: {report['load_average']}")
+    print("dynamics, µs (modbot / raw pinocchio on the URDF = ratio; max |difference|)")
+    for n, row in report["dynamics"].items():
+        cells = "  ".join(f"{k} {v['modbot_us']:.2f}/{v['anchor_us']:.2f}={v['ratio']:.2f}"
+                          f" ({v['max_difference']:.0e})" for k, v in row.items())
+        print(f"  {n:>2} DOF  {cells}")
+    print("yellow-pages search, ms (find / plain scan = ratio)")
+    for size, row in report["yellow_pages"].items():
+        for label, v in row.items():
+            print(f"  {size:>6}  {label:<26} {v['modbot_us'] / 1000:.4f}/"
+                  f"{v['anchor_us'] / 1000:.4f} = {v['ratio']:.2f}  ({v['matches']} matches)")
+    print("platform stop, s (stop / start-up = ratio)")
+    for size, v in report["platform_stop"].items():
+        print(f"  {size:>6} agents  {v['stop_s']:.3f}/{v['start_s']:.3f} = {v['ratio']:.2f}, "
+              f"{v['tasks_left']} tasks left")
+    print("ik on pose targets, µs median (p99), iterations, verified success")
+    for n, row in report["ik"].items():
+        ours, theirs = row["modbot"], row["rtb_ik_LM"]
+        print(f"  {n:>2} DOF  modbot {ours['median_us']:.0f} ({ours['p99_us']:.0f}), "
+              f"{ours['median_iterations']:.0f} it, {ours['success_rate']:.1%}   "
+              f"ik_LM {theirs['median_us']:.0f} ({theirs['p99_us']:.0f}), "
+              f"{theirs['success_rate']:.1%}   ratio {row['ratio_vs_ik_LM']:.2f}, "
+              f"vs 6 modules {row['ratio_vs_6_modules']:.2f}")
+    print("recognition, ms (measured / linear from 3 modules = ratio)")
+    for n, v in report["recognition"].items():
+        print(f"  {n:>2} modules  {v['ms']:.2f}/{v['linear_anchor_ms']:.2f} = {v['ratio']:.2f}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
