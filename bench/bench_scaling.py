@@ -176,6 +176,7 @@ async def stop_section(sizes: list[int]) -> dict[str, Any]:
         started = time.thread_time()
         for index in range(size):
             await platform.add_agent(Ticking(f"a{index}"))
+        await asyncio.sleep(0)  # started means running: each behaviour's first step is taken
         start_s = time.thread_time() - started
         started = time.thread_time()
         await platform.stop()

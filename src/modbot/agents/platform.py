@@ -122,9 +122,13 @@ class Platform:
             self._renewer.cancel()
             await asyncio.gather(self._renewer, return_exceptions=True)
             self._renewer = None
-        for agent in reversed(list(self._agents.values())):
-            if agent.aid != self.ams_id:
-                await agent.delete()
+        agents = [a for a in reversed(list(self._agents.values())) if a.aid != self.ams_id]
+        # Stop every agent's behaviours and tasks at once first: deleted one by one, each
+        # deletion waited for the loop while every other agent's behaviours kept running,
+        # so stopping n busy agents cost n² behaviour steps.
+        await asyncio.gather(*(agent._stop_work() for agent in agents))
+        for agent in agents:
+            await agent.delete()
         ams = self._agents.get(self.ams_id.name)
         if ams is not None:
             await ams.delete()
