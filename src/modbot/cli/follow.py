@@ -88,6 +88,8 @@ def run(args: argparse.Namespace) -> int:
         "rejected_points": outcome.details.get("rejected_points", []),
         "joints": result.get("results", []),
     }
+    if "lockstep" in result:
+        report["lockstep"] = result["lockstep"]
     if not outcome.ok:
         report["reason"] = outcome.reason
         report["details"] = outcome.details

@@ -78,6 +78,22 @@ def register(subparsers: Any) -> None:
         metavar="S",
         help="centre a module's valve when it sent no command for this long (default 0.1 s)",
     )
+    parser.add_argument(
+        "--clock",
+        choices=("realtime", "lockstep"),
+        default="realtime",
+        help="realtime: step at 1 kHz on the wall clock; lockstep: the world is the time "
+        "master, each tick waits for every module's valve command (deterministic, as in one "
+        "process, at any load)",
+    )
+    parser.add_argument(
+        "--answer-timeout",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="lock-step: a module that has not answered a tick within this long is a fault "
+        "(default 1 s)",
+    )
     add_realtime_argument(parser)
     parser.set_defaults(func=run)
 
@@ -97,5 +113,7 @@ def run(args: argparse.Namespace) -> int:
             seed=args.seed,
             valve_timeout_s=args.valve_timeout,
             realtime_priority=args.realtime_priority or None,
+            clock=args.clock,
+            answer_timeout_s=args.answer_timeout,
         )
     )

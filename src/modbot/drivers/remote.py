@@ -26,8 +26,19 @@ Two ages of the cached sample matter. Beyond ``hold_after_s`` (a few loop period
 command would be computed from a measurement the joint has long left behind — on a loaded
 machine the event loop that delivers samples can starve for 100 ms while the real-time loop
 keeps running — so `set_valve` centres the valve instead until fresh samples come, and
-counts it. Beyond ``stale_after_s`` the world (or the network) is gone: reading raises
-`RemoteDriverError`, which stops the control loop and puts the module in its safe state.
+counts it. Beyond ``stale_after_s`` there is a sensor gap: the world (or the network) is
+starved, gone or restarting. Reading then centres the valve once and raises the shared
+contract's `SensorGap` — not an error that ends the loop: the loop holds the joint and the
+reads succeed again as soon as samples come back (a restarted world included), so a module
+outlives its world.
+
+**Lock-step.** With ``lockstep=True`` (a world run with ``--clock lockstep``) the world is
+the time master: every sample carries its tick number, the world waits for each module's
+answer to it before it steps, and the sample's ``time`` is world time, not the wall clock.
+The module's loop then runs *on* the samples — `set_tick_listener` names the function the
+driver calls with the sample's time as each one arrives — and the valve command it sets in
+that call goes back tagged with the tick it answers. Sample ages mean nothing there (the
+world waits for the slowest module), so neither the stale hold nor the gap applies.
 """
 
 from __future__ import annotations
@@ -36,12 +47,13 @@ import asyncio
 import math
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, TypeGuard
 
 import numpy as np
 
-from modbot.drivers.driver import JointReading
+from modbot.drivers.driver import JointReading, SensorGap
 from modbot.errors import ModbotError
 
 if TYPE_CHECKING:
@@ -81,6 +93,12 @@ def reading_from_json(value: Any, where: str) -> tuple[JointReading, int]:
     return JointReading(*numbers), sequence
 
 
+def sample_tick(value: Any) -> int | None:
+    """The lock-step tick a sample or valve command carries (None in real time)."""
+    tick = value.get("tick") if isinstance(value, dict) else None
+    return tick if type(tick) is int and tick >= 0 else None
+
+
 def valve_from_json(value: Any, where: str) -> float:
     """The volts of a valve command message ``{"volts": v, "time": t}``."""
     volts = value.get("volts") if isinstance(value, dict) else None
@@ -99,7 +117,8 @@ class RemoteDriverStatistics:
     """How fresh the samples were that the control loop read (age = read time − sample time).
 
     ``received``: samples that arrived; ``gaps``: samples the world sent that never arrived
-    (sequence numbers skipped); ``repeated_reads``: reads that returned the same sample as
+    (sequence numbers skipped); ``sensor_gaps``: stretches longer than ``stale_after_s``
+    without a sample (each raised `SensorGap` until samples came back); ``repeated_reads``: reads that returned the same sample as
     the read before (no new one arrived within a loop period); ``commands``: valve commands
     published (after coalescing); ``stale_holds``: commands replaced by the valve centre
     because the newest sample was older than ``hold_after_s``. ``latency`` is arrival time −
@@ -109,6 +128,7 @@ class RemoteDriverStatistics:
 
     received: int
     gaps: int
+    sensor_gaps: int
     malformed: int
     reads: int
     repeated_reads: int
@@ -124,6 +144,7 @@ class RemoteDriverStatistics:
         return {
             "received": self.received,
             "gaps": self.gaps,
+            "sensor_gaps": self.sensor_gaps,
             "malformed": self.malformed,
             "reads": self.reads,
             "repeated_reads": self.repeated_reads,
@@ -144,7 +165,8 @@ class RemoteDriver:
     ``{"volts", "time"}`` commands; ``valve_centre_v`` is the command `stop` sends (the
     voltage that closes both chambers). Call `connect` on the platform's event loop before
     the control loop starts, and `close` after it stopped. ``publish_from_caller`` says the
-    platform's transport may publish from any thread (see the module docstring).
+    platform's transport may publish from any thread (see the module docstring);
+    ``lockstep`` that the world is the time master (see the module docstring).
     """
 
     def __init__(
@@ -156,6 +178,7 @@ class RemoteDriver:
         stale_after_s: float = 0.5,
         hold_after_s: float = 0.02,
         publish_from_caller: bool = False,
+        lockstep: bool = False,
     ) -> None:
         if not (math.isfinite(valve_centre_v) and math.isfinite(stale_after_s)):
             raise RemoteDriverError(
@@ -177,6 +200,12 @@ class RemoteDriver:
         self.hold_after_s = hold_after_s
         self.stale_holds = 0
         self.publish_from_caller = publish_from_caller
+        self.lockstep = lockstep
+        self.sensor_gaps = 0
+        self._in_gap = False
+        self._tick_listener: Callable[[float], None] | None = None
+        # (thread id, tick) of the lock-step tick being answered, set around the listener
+        self._answering: tuple[int, int] | None = None
         self._platform: Platform | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._subscription: TopicSubscription | None = None
@@ -246,6 +275,21 @@ class RemoteDriver:
         )
         self._parsed += 1
         self._latest = (reading, sequence, time.monotonic())
+        tick = sample_tick(value)
+        listener = self._tick_listener
+        if self.lockstep and tick is not None and listener is not None:
+            self._answering = (threading.get_ident(), tick)
+            try:
+                listener(reading.time)
+            finally:
+                self._answering = None
+
+    def set_tick_listener(self, listener: Callable[[float], None] | None) -> None:
+        """Lock-step: call ``listener(world_time)`` on every sample, from the receiving thread.
+
+        The valve command set during that call answers the sample's tick.
+        """
+        self._tick_listener = listener
 
     def _flush_command(self) -> None:
         with self._send_lock:
@@ -254,11 +298,14 @@ class RemoteDriver:
         if volts is not None:
             self._publish(volts)
 
-    def _publish(self, volts: float) -> None:
+    def _publish(self, volts: float, tick: int | None = None) -> None:
         platform = self._platform
         if platform is None or self._subscription is None:
             return
-        platform.publish(self.valve_topic, {"volts": volts, "time": time.time()})
+        command: dict[str, JSONValue] = {"volts": volts, "time": time.time()}
+        if tick is not None:
+            command["tick"] = tick
+        platform.publish(self.valve_topic, command)
         self._commands += 1
 
     # -- the Driver protocol (called from the control loop's thread) ------------------------
@@ -270,11 +317,18 @@ class RemoteDriver:
             )
         reading, sequence, arrival = latest
         silence = time.monotonic() - arrival
-        if silence > self.stale_after_s:
-            raise RemoteDriverError(
-                f"remote driver: the last sample on {self.sensor_topic!r} is {silence:.3f} s "
-                f"old (limit {self.stale_after_s:g} s); the world process is gone or cut off"
+        if silence > self.stale_after_s and not self.lockstep:
+            if not self._in_gap:
+                self._in_gap = True
+                self.sensor_gaps += 1
+                self.stop()
+            raise SensorGap(
+                silence,
+                f"no sample on {self.sensor_topic!r} for {silence:.3f} s (limit "
+                f"{self.stale_after_s:g} s): the world process is starved, gone or "
+                "restarting; valve centred",
             )
+        self._in_gap = False
         if sequence == self._last_read_sequence:
             self._repeated += 1
         self._last_read_sequence = sequence
@@ -292,8 +346,14 @@ class RemoteDriver:
             raise RemoteDriverError(
                 f"remote driver {self.valve_topic!r}: not connected (call connect first)"
             )
+        answering = self._answering
+        if answering is not None and answering[0] == threading.get_ident():
+            self._command = float(volts)  # lock-step: the answer to the world's tick
+            self._publish_answer(float(volts), answering[1])
+            return
         latest = self._latest
-        if latest is not None and time.monotonic() - latest[2] > self.hold_after_s:
+        stale = latest is not None and time.monotonic() - latest[2] > self.hold_after_s
+        if stale and not self.lockstep:
             volts = self.valve_centre_v  # no fresh measurement: do not move the joint
             self.stale_holds += 1
         if self.publish_from_caller:
@@ -310,10 +370,27 @@ class RemoteDriver:
         except RuntimeError:  # the event loop closed under us: the process is shutting down
             self._send_pending = False
 
+    def _publish_answer(self, volts: float, tick: int) -> None:
+        loop = self._loop
+        if self.publish_from_caller or loop is None:
+            self._publish(volts, tick)
+            return
+        try:  # every answer goes out, none is coalesced: the world waits for each
+            loop.call_soon_threadsafe(self._publish, volts, tick)
+        except RuntimeError:  # the event loop closed under us: the process is shutting down
+            pass
+
     def stop(self) -> None:
         self.set_valve(self.valve_centre_v)
 
     # -- measurements -----------------------------------------------------------------------
+    def newest_time(self) -> float:
+        """The ``time`` of the newest sample (a lock-step world's time); raises before one."""
+        latest = self._latest
+        if latest is None:
+            raise RemoteDriverError(f"remote driver: no sample on {self.sensor_topic!r} yet")
+        return latest[0].time
+
     def sample_age_s(self) -> float:
         """How old the cached sample is now (wall clock), in seconds; inf before the first."""
         latest = self._latest
@@ -325,6 +402,7 @@ class RemoteDriver:
         return RemoteDriverStatistics(
             received=self._received,
             gaps=self._gaps,
+            sensor_gaps=self.sensor_gaps,
             malformed=self._malformed,
             reads=self._reads,
             repeated_reads=self._repeated,

@@ -192,7 +192,7 @@ class ModuleController(Agent):
         controller = self._make_controller(self.initial_kind, None, self.inertia)
         position = resource.hardware.read_sensors().position
         command = LoopCommand("hold", controller, JointReference(self.zero_position))
-        command = command.next(**self._own_move(position, self.zero_position, now=self.clock.now()))
+        command = command.next(**self._own_move(position, self.zero_position, now=self.loop_time()))
         self._event_thread = threading.get_ident()
         period = self.runner.period_s
         self.loop = ModuleLoop(
@@ -233,6 +233,11 @@ class ModuleController(Agent):
             self.clock.loop.call_soon_threadsafe(self.platform.publish, self.telemetry_topic, data)
 
     # -- helpers ----------------------------------------------------------------------------
+    def loop_time(self) -> float:
+        """Now, on the clock the loop's trajectories are timed on: the platform clock here;
+        a module of a lock-step world uses the world's time (`HostedModuleController`)."""
+        return self.clock.now()
+
     def _make_controller(
         self, kind: str, gains: dict[str, Any] | None, inertia: float
     ) -> JointController:
@@ -291,7 +296,7 @@ class ModuleController(Agent):
             start
         ):
             raise ModuleError(f"module {self.module_id!r}: start_time must be a finite number")
-        late = self.clock.now() - float(start)
+        late = self.loop_time() - float(start)
         if late > 2 * self.runner.period_s:
             raise ModuleError(
                 f"module {self.module_id!r}: start_time {start:.6f} is {late:.4f} s in the "
@@ -341,7 +346,7 @@ class ModuleController(Agent):
         target = min(max(measured, self.low), self.high) if position is None else float(position)
         hold = JointReference(target, force_ff=force_ff)
         if abs(target - measured) > HOLD_STEP_LIMIT[self.resource.module_type.joint]:
-            move = self._own_move(measured, target, now=self.clock.now())
+            move = self._own_move(measured, target, now=self.loop_time())
             move["trajectory"] = point_to_point(
                 self.module_id, measured, target, move["trajectory"].end_time, force_ff
             )

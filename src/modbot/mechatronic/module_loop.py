@@ -19,6 +19,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Literal
 
+from modbot.drivers.driver import SensorGap
 from modbot.mechatronic.hardware import GuardedDriver
 from modbot.mechatronic.telemetry import LoopState, TelemetrySample
 from modbot.motion import Gains, JointController, JointMeasurement, JointReference, JointTrajectory
@@ -131,6 +132,8 @@ class ModuleLoop:
         self._task_id = ""
         self.snapshot: LoopSnapshot | None = None
         self.tracking: Tracking | None = None
+        #: The driver's `SensorGap` while one lasts (ticks then skip control), else None.
+        self.sensor_gap: SensorGap | None = None
 
     # -- the hand-over from asyncio ---------------------------------------------------------
     @property
@@ -149,7 +152,13 @@ class ModuleLoop:
     # -- the cycle --------------------------------------------------------------------------
     def tick(self, t: float) -> None:
         command = self._command
-        reading = self.driver.read_sensors()
+        try:
+            reading = self.driver.read_sensors()
+        except SensorGap as gap:  # the driver centred the valve; hold, restart when it ends
+            self.sensor_gap = gap
+            self._was_stopped = True
+            return
+        self.sensor_gap = None
         if command.serial != self._serial or not self._started:
             self._take_up(command, reading.position)
         controller = self._controller

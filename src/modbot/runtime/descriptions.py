@@ -59,18 +59,23 @@ def module_agent_descriptions(
     """The resource agent and the module controller of the module ``sensed`` describes.
 
     ``sensed`` is the world agent's ``module`` answer: ``module_id``, ``report`` (the
-    `ModuleReport` JSON) and ``valve_centre_v``.
+    `ModuleReport` JSON), ``valve_centre_v`` and ``clock`` (``lockstep`` when the world is
+    the time master).
     """
     where = "module description from the world"
     module_id = _field(sensed, "module_id", str, "a string", where)
     report = _field(sensed, "report", dict, "an object", where)
     centre = _field(sensed, "valve_centre_v", (int, float), "a number", where)
+    clock = sensed.get("clock", "realtime")
+    if clock not in ("realtime", "lockstep"):
+        raise RuntimeSetupError(f"{where}: 'clock' must be 'realtime' or 'lockstep', got {clock!r}")
     robot, line = options.robot, options.line
     common: dict[str, JSONValue] = {
         "robot": robot,
         "line": line,
         "directory": options.directory,
         "lease": options.lease,
+        "lockstep": clock == "lockstep",
     }
     resource = AgentDescription(
         RESOURCE_CLASS,

@@ -5,15 +5,25 @@
 A serialized agent description carries only JSON, and the distribution agent passes the
 agent's name first. These two subclasses are the adapters a module's computer allows in its
 class registry: they build the remote driver (the joint lives in the world process), parse
-the report and choose the real-time runner from plain parameters, and check that the name
-they were given is the one the robot's naming scheme expects.
+the report and choose the runner from plain parameters, and check that the name they were
+given is the one the robot's naming scheme expects.
+
+With ``lockstep=True`` (the world process is the time master, ``--clock lockstep``) the
+controller's loop runs on the world's samples (`SampleDrivenRunner`) instead of in a
+real-time thread, its trajectories are timed on world time, and every trajectory it takes
+starts a fresh controller (same law, gains and inertia) at the tick it takes effect, so a
+task's outcome is a function of the world's state at its start and the plan only — what an
+in-process replay (`modbot.runtime.replay`) reproduces.
 """
 
 from __future__ import annotations
 
+import logging
+import time
 from typing import Any
 
 from modbot.agents import Clock
+from modbot.agents.message import JSONValue
 from modbot.drivers.remote import RemoteDriver
 from modbot.mechatronic import names
 from modbot.mechatronic.controller import ModuleController
@@ -23,6 +33,8 @@ from modbot.mechatronic.runners import OnError, RealtimeRunner, Tick
 from modbot.model import ModuleReport
 from modbot.runtime.errors import RuntimeSetupError
 from modbot.runtime.network import publishes_from_any_thread
+
+_log = logging.getLogger(__name__)
 
 
 def _check_name(given: str, expected: str, what: str) -> None:
@@ -53,6 +65,7 @@ class HostedResourceAgent(ResourceAgent):
         directory: str = names.YELLOW_PAGES,
         lease: float = 1.0,
         stale_after_s: float = 0.5,
+        lockstep: bool = False,
     ) -> None:
         _check_name(name, names.resource_agent_name(module_id, robot), "resource agent")
         self.remote = RemoteDriver(
@@ -60,6 +73,7 @@ class HostedResourceAgent(ResourceAgent):
             names.world_valve_topic(robot, module_id),
             valve_centre_v=valve_centre_v,
             stale_after_s=stale_after_s,
+            lockstep=lockstep,
         )
         super().__init__(
             module_id,
@@ -126,8 +140,76 @@ class PlatformRealtimeRunner:
         return self._runner.statistics()
 
 
+class SampleDrivenRunner:
+    """A `LoopRunner` whose ticks are the lock-step world's samples, not a clock.
+
+    Bound (at the agent's setup) to the module's `RemoteDriver`, it runs ``tick(t)`` as each
+    sample arrives, with t the sample's world time; the valve command set in the tick
+    answers that sample's tick. A tick that raises stops the loop and calls ``on_error``.
+    """
+
+    def __init__(self, *, period_s: float = 1e-3) -> None:
+        self.period_s = period_s
+        self._driver: RemoteDriver | None = None
+        self._tick: Tick | None = None
+        self._on_error: OnError | None = None
+        self._name = ""
+        self._ticks = 0
+        self._tick_max_ns = 0
+        self.error: BaseException | None = None
+
+    def bind(self, driver: RemoteDriver) -> None:
+        self._driver = driver
+
+    @property
+    def running(self) -> bool:
+        return self._tick is not None and self.error is None
+
+    def start(self, tick: Tick, *, name: str, on_error: OnError | None = None) -> None:
+        if self._driver is None:
+            raise RuntimeSetupError("sample-driven runner: bind(driver) must come before start()")
+        if self._tick is not None:
+            raise RuntimeSetupError(f"loop {name!r} was already started")
+        self._tick, self._on_error, self._name = tick, on_error, name
+        self._driver.set_tick_listener(self._on_sample)
+
+    def _on_sample(self, world_time: float) -> None:
+        tick = self._tick
+        if tick is None or self.error is not None:
+            return
+        begun = time.perf_counter_ns()
+        try:
+            tick(world_time)
+        except Exception as error:
+            _log.exception("lock-step loop %r stopped: its tick raised", self._name)
+            self.error = error
+            self.stop()
+            if self._on_error is not None:
+                self._on_error(error)
+            return
+        self._ticks += 1
+        self._tick_max_ns = max(self._tick_max_ns, time.perf_counter_ns() - begun)
+
+    def stop(self) -> None:
+        if self._driver is not None:
+            self._driver.set_tick_listener(None)
+        self._tick = None
+
+    def statistics(self) -> LoopStatistics:
+        return LoopStatistics(
+            ticks=self._ticks,
+            missed_deadlines=0,
+            lateness_median_us=0.0,
+            lateness_p99_us=0.0,
+            lateness_max_us=0.0,
+            tick_duration_max_us=self._tick_max_ns / 1e3,
+            realtime=False,
+        )
+
+
 class HostedModuleController(ModuleController):
-    """The module controller with its loop in a real-time thread (`PlatformRealtimeRunner`)."""
+    """The module controller with its loop in a real-time thread (`PlatformRealtimeRunner`),
+    or, in a lock-step world, on the world's samples (`SampleDrivenRunner`)."""
 
     def __init__(
         self,
@@ -143,14 +225,18 @@ class HostedModuleController(ModuleController):
         lease: float = 1.0,
         period_s: float = 1e-3,
         realtime_priority: int | None = 50,
+        lockstep: bool = False,
     ) -> None:
         _check_name(name, names.control_agent_name(module_id, robot), "module controller")
+        self.lockstep = lockstep
         self.realtime = PlatformRealtimeRunner(
             period_s=period_s, realtime_priority=realtime_priority
         )
+        self.on_samples = SampleDrivenRunner(period_s=period_s)
+        self._remote: RemoteDriver | None = None
         super().__init__(
             module_id,
-            self.realtime,
+            self.on_samples if lockstep else self.realtime,
             robot=robot,
             line=line,
             directory=directory,
@@ -161,5 +247,36 @@ class HostedModuleController(ModuleController):
         )
 
     async def setup(self) -> None:
-        self.realtime.bind(self.clock)
+        if self.lockstep:
+            resource = self.platform.agents.get(names.resource_agent_name(self.module_id, self.robot))
+            if not isinstance(resource, HostedResourceAgent) or not resource.remote.lockstep:
+                raise RuntimeSetupError(
+                    f"module {self.module_id!r}: a lock-step controller needs its hosted "
+                    "resource agent, with a lock-step remote driver, on the same platform"
+                )
+            self.on_samples.bind(resource.remote)
+            self._remote = resource.remote
+        else:
+            self.realtime.bind(self.clock)
         await super().setup()
+
+    def loop_time(self) -> float:
+        """World time (the newest sample's) in lock-step, else the platform clock."""
+        if self._remote is not None:
+            return self._remote.newest_time()
+        return super().loop_time()
+
+    def _follow(
+        self, trajectory: dict[str, Any], start_time: float, task_id: str = ""
+    ) -> dict[str, JSONValue]:
+        """Follow a joint trajectory; in lock-step, from a fresh controller (see above)."""
+        if self.lockstep:
+            current = self._command()
+            gains = current.gains or current.controller.gains
+            self._swap(
+                controller=self._make_controller(
+                    current.controller.kind, dict(gains.as_dict()), self.inertia
+                ),
+                gains=None,
+            )
+        return super()._follow(trajectory, start_time, task_id)

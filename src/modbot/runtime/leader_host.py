@@ -24,11 +24,12 @@ from modbot.agents.tap import TapRecord
 from modbot.agents.yellow_pages import YellowPages
 from modbot.errors import ModbotError
 from modbot.mechatronic import names
-from modbot.mechatronic.leader import WORKSPACE_SAMPLES, CoalitionLeader
+from modbot.mechatronic.leader import WORKSPACE_SAMPLES
 from modbot.mechatronic.telemetry import RobotStatus
 from modbot.model import load
 from modbot.model.examples import EXAMPLES, example_path
 from modbot.model.summary import workspace_bounds
+from modbot.runtime.hosted_leader import HostedLeader
 from modbot.runtime.network import NetworkOptions, wait_for_signal
 from modbot.runtime.realtime import raise_io_weight
 
@@ -46,6 +47,7 @@ class LeaderHostOptions:
     controller: str = "ct"
     telemetry_timeout_s: float = 1.0
     tap_file: Path | None = None
+    world_timeout_s: float = 1.0
 
 
 def warm_up_model() -> None:
@@ -61,16 +63,17 @@ def warm_up_model() -> None:
         workspace_bounds(load(path), WORKSPACE_SAMPLES)
 
 
-async def start_leader_host(options: LeaderHostOptions, platform: Platform) -> CoalitionLeader:
+async def start_leader_host(options: LeaderHostOptions, platform: Platform) -> HostedLeader:
     """Start the yellow pages and the coalition leader on ``platform`` (started)."""
     await platform.add_agent(YellowPages(names.YELLOW_PAGES, area=names.line_area(options.line)))
-    leader = CoalitionLeader(
+    leader = HostedLeader(
         options.robot,
         line=options.line,
         base=options.base,
         effector=options.effector,
         controller=options.controller,
         telemetry_timeout_s=options.telemetry_timeout_s,
+        world_timeout_s=options.world_timeout_s,
     )
     await platform.add_agent(leader)
     return leader

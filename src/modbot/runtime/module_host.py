@@ -50,6 +50,7 @@ class ModuleHostOptions:
     controller: str = "ct"
     startup_timeout_s: float = 30.0
     realtime_priority: int | None = 50
+    lease_s: float = 1.0
 
     @property
     def host_name(self) -> str:
@@ -133,6 +134,7 @@ async def start_module_host(options: ModuleHostOptions, platform: Platform) -> M
         host=host,
         controller=options.controller,
         realtime_priority=options.realtime_priority,
+        lease=options.lease_s,
     )
     started = []
     for description in module_agent_descriptions(sensed, agent_options):

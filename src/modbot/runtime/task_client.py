@@ -5,11 +5,19 @@ leader to be ready, sends the key points as a FIPA Request for the leader's ``fo
 skill and waits for the final answer: ``inform`` with the per-joint tracking results, or
 ``failure`` with the reasons (rejected key points with their index, joint, module and
 excess; the module lost during the motion).
+
+The client never waits long on a leader that is gone: the leader must answer a first
+``status`` within ``LEADER_TIMEOUT_S``, and while the task runs the client asks for the
+leader's status every ``_LIVENESS_PERIOD_S``; when it has not answered for
+``LEADER_TIMEOUT_S`` the client gives up naming the leader. So a task may take as long
+as it needs (a lock-step run on a loaded machine is slower than real time) while a
+vanished leader is noticed within seconds.
 """
 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import os
 import time
 from dataclasses import dataclass
@@ -24,8 +32,16 @@ from modbot.runtime.errors import RuntimeSetupError
 from modbot.runtime.module_host import ask_until_answered
 from modbot.runtime.network import NetworkOptions
 
-#: Seconds allowed beyond the trajectory's own duration (approach, lead, settling, replies).
-TASK_MARGIN_S = 30.0
+#: The longest a task may run (a safety net; a gone leader is noticed much sooner).
+TASK_LIMIT_S = 3600.0
+
+#: How long a client waits for a leader that does not answer at all, before giving up.
+LEADER_TIMEOUT_S = 3.0
+_LIVENESS_PERIOD_S = 0.5
+
+
+class LeaderGone(RuntimeSetupError):
+    """The robot's leader did not answer within `LEADER_TIMEOUT_S`."""
 
 
 @dataclass(frozen=True)
@@ -47,14 +63,18 @@ async def wait_until_ready(agent: Agent, robot: str, wait_s: float) -> dict[str,
     deadline = time.monotonic() + wait_s
     status: dict[str, Any] = {}
     while time.monotonic() < deadline:
-        status = await ask_until_answered(
-            agent,
-            leader,
-            "status",
-            {},
-            deadline=deadline,
-            hint=f"is `modbot leader --robot {robot}` running with the same platform key?",
-        )
+        try:
+            status = await ask_until_answered(
+                agent,
+                leader,
+                "status",
+                {},
+                deadline=min(deadline, time.monotonic() + LEADER_TIMEOUT_S),
+                hint=f"is `modbot leader --robot {robot}` running with the same platform "
+                f"key? (gave up after {min(wait_s, LEADER_TIMEOUT_S):g} s)",
+            )
+        except RuntimeSetupError as error:
+            raise LeaderGone(str(error)) from None
         if status.get("state") == "ready":
             return status
         await asyncio.sleep(0.2)
@@ -80,22 +100,49 @@ async def submit_follow(request: FollowRequest) -> tuple[TaskOutcome, dict[str, 
         }
         if request.controller is not None:
             args["controller"] = request.controller
-        duration = float(points.times[-1] - points.times[0]) if len(points.times) else 0.0
-        try:
-            outcome = await request_task(
-                agent,
-                names.leader_agent_name(request.robot),
-                "follow",
-                args,
-                timeout=duration + TASK_MARGIN_S,
-            )
-        except RequestTimeout as error:
-            raise RuntimeSetupError(f"robot {request.robot!r}: {error}") from None
-        except ProtocolError as error:
-            raise RuntimeSetupError(f"robot {request.robot!r}: {error.reason}") from None
+        outcome = await run_task_watched(agent, request.robot, "follow", args)
         return outcome, status
     finally:
         await platform.stop()
+
+
+async def run_task_watched(
+    agent: Agent, robot: str, action: str, args: dict[str, Any]
+) -> TaskOutcome:
+    """Ask the leader of ``robot`` for a task and wait for its end, or for the leader to go.
+
+    Raises `LeaderGone` when the leader stops answering status requests for
+    `LEADER_TIMEOUT_S` while the task runs.
+    """
+    leader = names.leader_agent_name(robot)
+    task = asyncio.create_task(request_task(agent, leader, action, args, timeout=TASK_LIMIT_S))
+    answered = time.monotonic()
+    try:
+        while not task.done():
+            await asyncio.wait({task}, timeout=_LIVENESS_PERIOD_S)
+            if task.done():
+                break
+            try:
+                await agent.request(leader, "status", {}, timeout=_LIVENESS_PERIOD_S * 2)
+                answered = time.monotonic()
+            except ProtocolError:
+                silence = time.monotonic() - answered
+                if silence > LEADER_TIMEOUT_S:
+                    raise LeaderGone(
+                        f"robot {robot!r}: its leader {leader} stopped answering during the "
+                        f"task ({silence:.1f} s without an answer, limit {LEADER_TIMEOUT_S:g} s)"
+                    ) from None
+        try:
+            return task.result()
+        except RequestTimeout as error:
+            raise RuntimeSetupError(f"robot {robot!r}: {error}") from None
+        except ProtocolError as error:
+            raise RuntimeSetupError(f"robot {robot!r}: {error.reason}") from None
+    finally:
+        if not task.done():
+            task.cancel()
+            with contextlib.suppress(BaseException):
+                await task
 
 
 def run_follow(request: FollowRequest) -> tuple[TaskOutcome, dict[str, Any]]:

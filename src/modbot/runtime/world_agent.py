@@ -7,6 +7,11 @@ Tests and users ask it for the truth (``state``: true joint positions, end-stop 
 watchdog trips, loop health), for a ``push`` (reactivity) and to ``cut`` or ``restore`` a
 module's wires (a module that goes silent). Its presence token (every agent of a Zenoh
 platform has one) is the world's presence on the network.
+
+A lock-step world (`LockstepWorldServer`) is also the time master, and offers ``clock``
+(where world time is), ``pause`` (answers once the world has stopped at a tick boundary,
+with its whole physical state), ``run_until`` (run free to a world time, then pause) and
+``resume`` (paced again). A real-time world refuses them, saying so.
 """
 
 from __future__ import annotations
@@ -15,7 +20,12 @@ from typing import Any
 
 from modbot.agents import Agent, native_skill
 from modbot.agents.message import JSONValue
+from modbot.runtime.errors import RuntimeSetupError
+from modbot.runtime.lockstep_world import LockstepWorldServer
 from modbot.runtime.world_server import WorldServer
+
+#: How long ``pause`` waits for the world to reach a tick boundary.
+PAUSE_TIMEOUT_S = 5.0
 
 
 def world_agent_name(robot: str) -> str:
@@ -49,7 +59,21 @@ class WorldAgent(Agent):
             "sensor_topic": wires.sensor_topic,
             "valve_topic": wires.valve_topic,
             "attached": wires.attached,
+            "clock": self.clock_mode,
         }
+
+    @property
+    def clock_mode(self) -> str:
+        """``lockstep`` when this world is the time master, else ``realtime``."""
+        return "lockstep" if isinstance(self.server, LockstepWorldServer) else "realtime"
+
+    def _master(self) -> LockstepWorldServer:
+        if not isinstance(self.server, LockstepWorldServer):
+            raise RuntimeSetupError(
+                f"world {self.server.robot_name} runs in real time; start it with "
+                "--clock lockstep to control its clock"
+            )
+        return self.server
 
     @native_skill(doc="What one module's pins sense, its type, valve centre and topics")
     def module(self, module_id: str) -> dict[str, JSONValue]:
@@ -62,6 +86,25 @@ class WorldAgent(Agent):
     @native_skill("state", doc="The truth: joint states, valves, end-stop counters, loop health")
     def true_state(self) -> dict[str, Any]:
         return self.server.state()
+
+    @native_skill("clock", doc="Lock-step: tick, world time, paused, answer faults")
+    def world_clock(self) -> dict[str, JSONValue]:
+        return self._master().clock()
+
+    @native_skill(doc="Lock-step: stop at the next tick boundary; the clock and world state")
+    async def pause(self) -> dict[str, JSONValue]:
+        master = self._master()
+        master.request_pause()
+        clock = await master.wait_paused(PAUSE_TIMEOUT_S)
+        return {**clock, "snapshot": master.snapshot()}
+
+    @native_skill(doc="Lock-step: run as fast as the modules answer until a world time")
+    def run_until(self, until: float) -> dict[str, JSONValue]:
+        return self._master().run_until(float(until))
+
+    @native_skill(doc="Lock-step: leave a pause, paced to real time again")
+    def resume(self) -> dict[str, JSONValue]:
+        return self._master().resume()
 
     @native_skill(doc="Apply an external force along a module's joint for a while")
     def push(self, module_id: str, force: float, duration_s: float) -> bool:

@@ -19,6 +19,7 @@ from modbot.agents.clock import run_realtime
 from modbot.mechatronic.names import check_name, world_presence_topic
 from modbot.runtime.network import NetworkOptions, publishes_from_any_thread, wait_for_signal
 from modbot.runtime.realtime import prepare_realtime_process
+from modbot.runtime.lockstep_world import LockstepWorldServer
 from modbot.runtime.world_agent import WorldAgent, world_agent_name
 from modbot.runtime.world_server import WorldServer
 
@@ -38,9 +39,12 @@ class WorldOptions:
     seed: int | None = None
     valve_timeout_s: float = 0.1
     realtime_priority: int | None = 50
+    clock: str = "realtime"
+    answer_timeout_s: float = 1.0
 
 
-async def _announce_presence(server: WorldServer, platform: Platform, robot: str) -> None:
+async def announce_presence(server: WorldServer, platform: Platform, robot: str) -> None:
+    """Publish the world's presence (and its clock mode) `PRESENCE_RATE_HZ` times a second."""
     topic = world_presence_topic(robot)
     while True:
         platform.publish(
@@ -52,6 +56,7 @@ async def _announce_presence(server: WorldServer, platform: Platform, robot: str
                 "pid": os.getpid(),
                 "time": platform.clock.now(),
                 "running": server.running,
+                "clock": "lockstep" if isinstance(server, LockstepWorldServer) else "realtime",
             },
         )
         await asyncio.sleep(1.0 / PRESENCE_RATE_HZ)
@@ -64,26 +69,36 @@ async def serve_world(options: WorldOptions) -> int:
     prepare_realtime_process(options.realtime_priority)
     robot_name = check_name(options.robot, "robot")
     robot = load(options.file)
-    server = WorldServer(
-        robot,
-        robot_name,
-        payload_kg=options.payload_kg,
-        friction_scale=options.friction_scale,
-        noise_seed=options.seed,
-        valve_timeout_s=options.valve_timeout_s,
-        realtime_priority=options.realtime_priority,
-    )
+    knobs = {
+        "payload_kg": options.payload_kg,
+        "friction_scale": options.friction_scale,
+        "noise_seed": options.seed,
+        "valve_timeout_s": options.valve_timeout_s,
+        "realtime_priority": options.realtime_priority,
+    }
+    server: WorldServer
+    if options.clock == "lockstep":
+        server = LockstepWorldServer(
+            robot, robot_name, answer_timeout_s=options.answer_timeout_s, **knobs
+        )
+    else:
+        server = WorldServer(robot, robot_name, **knobs)  # type: ignore[arg-type]
     platform = Platform(f"world-{robot_name}", options.network.transport())
     await platform.start()
     presence: asyncio.Task[None] | None = None
     try:
         await platform.add_agent(WorldAgent(world_agent_name(robot_name), server))
         await server.start(platform, publish_from_loop_thread=publishes_from_any_thread(platform))
-        presence = asyncio.create_task(_announce_presence(server, platform, robot_name))
+        presence = asyncio.create_task(announce_presence(server, platform, robot_name))
         modules = ", ".join(server.modules)
+        pace = (
+            f"lock-step, {server.period_s * 1e3:g} ms ticks"
+            if isinstance(server, LockstepWorldServer)
+            else f"stepping at {1 / server.period_s:.0f} Hz"
+        )
         print(
             f"modbot world {robot_name}: ready: {robot.geometry} robot, modules {modules}, "
-            f"stepping at {1 / server.period_s:.0f} Hz; agent {world_agent_name(robot_name)}",
+            f"{pace}; agent {world_agent_name(robot_name)}",
             flush=True,
         )
         await wait_for_signal()

@@ -41,6 +41,12 @@ from modbot.world.sensors import FloatArray, Quantiser, SensorReading
 MIN_PNEUMATIC_RATE_HZ = 10_000
 """Below this the chamber dynamics (time constants well under a millisecond) are not resolved."""
 
+#: The state arrays `SimulatedWorld.snapshot` carries (attribute names without the underscore).
+_SNAPSHOT_ARRAYS = (
+    "state", "counters", "q", "qd", "acceleration", "velocity_before", "volts", "push_force",
+    "push_steps", "mass_matrix", "mobility", "bias",
+)
+
 _JOINT_KIND = {"P": "pneumatic_linear", "R": "pneumatic_rotary"}
 
 
@@ -205,6 +211,45 @@ class SimulatedWorld:
             self._state[joint, col.PRESSURE_A] = rest + half
             self._state[joint, col.PRESSURE_B] = rest - half
         self._rng = np.random.default_rng(self._noise_seed)
+        self._reading = None
+
+    def snapshot(self) -> dict[str, object]:
+        """Everything that decides the world's future, as plain JSON (lists of floats).
+
+        Restored with `restore` into a world of the same robot and knobs, the two step to
+        the same results bit for bit: that is how a lock-step distributed run is replayed
+        in one process from the state it had when a task began. The parameter table
+        (supply, payload, friction) is included so that a mismatch is detected, not
+        silently replayed on other physics.
+        """
+        arrays = {name: getattr(self, "_" + name) for name in _SNAPSHOT_ARRAYS}
+        return {
+            **{name: value.tolist() for name, value in arrays.items()},
+            "params": self._params.tolist(),
+            "steps": int(self._steps),
+            "since_refresh": int(self._since_refresh),
+            "rng": self._rng.bit_generator.state,
+        }
+
+    def restore(self, snapshot: dict[str, object]) -> None:
+        """Take the state of `snapshot` (from a world of the same robot and knobs)."""
+        params = np.asarray(snapshot["params"], dtype=float)
+        if params.shape != self._params.shape or not np.array_equal(params, self._params):
+            raise WorldConfigurationError(
+                "world snapshot: its parameter table (actuators, supply, payload, friction) "
+                "differs from this world's; build the world with the same robot and knobs"
+            )
+        for name in _SNAPSHOT_ARRAYS:
+            target = getattr(self, "_" + name)
+            value = np.asarray(snapshot[name], dtype=target.dtype)
+            if value.shape != target.shape:
+                raise WorldConfigurationError(
+                    f"world snapshot: {name} has shape {value.shape}, expected {target.shape}"
+                )
+            target[...] = value
+        self._steps = int(snapshot["steps"])  # type: ignore[call-overload]
+        self._since_refresh = int(snapshot["since_refresh"])  # type: ignore[call-overload]
+        self._rng.bit_generator.state = snapshot["rng"]
         self._reading = None
 
     def joint_state(self) -> tuple[FloatArray, FloatArray]:
