@@ -163,7 +163,7 @@ async def test_a_silent_world_is_a_sensor_gap_that_ends_when_samples_return() ->
     driver.set_valve(7.0)
     await asyncio.sleep(0.1)
     for _ in range(3):  # the gap lasts: every read says so, the valve is centred once
-        with pytest.raises(SensorGap, match="world/robot1/x/sensors.*valve centred") as gap:
+        with pytest.raises(SensorGap, match=r"world/robot1/x/sensors.*valve centred") as gap:
             driver.read_sensors()
         assert gap.value.age_s > 0.05
     await asyncio.sleep(0.01)

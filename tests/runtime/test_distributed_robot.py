@@ -1,34 +1,43 @@
 """The robot with every module in its own OS process, over Zenoh on 127.0.0.1.
 
-One set of processes — `modbot leader`, `modbot world`, three `modbot module` — serves the
-tests of this file in order: the robot configures itself, follows the case-study variant
-submitted with `modbot follow`, survives losing a module mid-motion, and recovers when the
-module comes back. Every process is killed at the end, whatever happens.
+Two sets of processes — `modbot leader`, `modbot world`, three `modbot module` — serve the
+tests of this file in order. With the world in real time, only what must hold at any load
+is asserted: the robot configures itself, follows the case-study variant submitted with
+`modbot follow` to a clean success without an end-stop impact, survives losing a module
+mid-motion, and recovers when the module comes back, when the world process is restarted
+and when the leader is (the modules never restart); a client gives up quickly on a gone
+leader. With the world as time master (``--clock lockstep``) the tracking is asserted
+exactly (`test_lockstep_processes.py`, with the helpers of this file): the case study
+equals its in-process replay to 1e-9 m per joint, on the machine as it is and while two
+busy loops load it on purpose. Every process is killed at the end, whatever happens.
 """
 
 from __future__ import annotations
 
 import asyncio
 import json
+import os
 import re
 import subprocess
 import sys
 import time
 from collections.abc import AsyncIterator, Iterator
 from dataclasses import dataclass
+from pathlib import Path
 
 import pytest
 
 from modbot.agents import Agent, Platform
 from modbot.agents.auth import PlatformKey
 from modbot.agents.zenoh_transport import ZenohTransport
+from modbot.mechatronic import names
 from modbot.model import load
-from modbot.motion import plan_trajectory, simulate_plan
-from modbot.motion.joint_models import make_controllers
+from modbot.motion import plan_trajectory
 from modbot.motion.keypoints import parse_key_points_csv
 from modbot.runtime.network import free_local_port
+from modbot.runtime.replay import replay_phase
+from modbot.runtime.task_client import LEADER_TIMEOUT_S, LeaderGone, wait_until_ready
 from modbot.runtime.world_agent import world_agent_name
-from modbot.world import SimulatedWorld
 
 from .processes import EXAMPLES, KEY, ROOT, ModbotProcess, ProcessGroup, process_group
 
@@ -36,13 +45,8 @@ ROBOT = "dist1"
 ASSEMBLY = EXAMPLES / "cartesian_3dof.toml"
 VARIANT = EXAMPLES / "case_study_variant.csv"
 MODULES = ("z", "x", "y")
-#: How much worse than the lock-step in-process run a joint may track over Zenoh, on 2
-#: shared cores: the samples are 1–2 ms old when the loop reads them, and on a loaded
-#: machine the event loops that carry samples and commands stall for 100 ms at times (the
-#: valves are then centred) and the joints catch up afterwards. Measured with the
-#: benchmark: 1–2 mm RMS on a quiet machine, tens of mm under a load of 10 on 2 cores.
-RMS_MARGIN_M = 0.025
-FINAL_MARGIN_M = 0.005
+#: The lock-step run must equal its in-process replay to this (m, per joint).
+EQUAL_M = 1e-9
 
 
 @dataclass
@@ -55,9 +59,11 @@ class Robot:
     online_at: dict[str, float]
 
 
-def _start_module(group: ProcessGroup, module_id: str, endpoint: str) -> ModbotProcess:
+def _start_module(
+    group: ProcessGroup, module_id: str, endpoint: str, robot: str = ROBOT
+) -> ModbotProcess:
     return group.start(
-        f"module {module_id}", "module", "--id", module_id, "--robot", ROBOT, "--connect", endpoint
+        f"module {module_id}", "module", "--id", module_id, "--robot", robot, "--connect", endpoint
     )
 
 
@@ -67,24 +73,39 @@ def _online_at(line: str) -> float:
     return float(found.group(1))
 
 
-@pytest.fixture(scope="module")
-def robot() -> Iterator[Robot]:
+def _start_leader(group: ProcessGroup, endpoint: str, robot: str = ROBOT) -> ModbotProcess:
+    return group.start(
+        "leader", "leader", "--robot", robot, "--listen", endpoint, "--telemetry-timeout", "2"
+    )
+
+
+def _start_world(
+    group: ProcessGroup, endpoint: str, *extra: str, robot: str = ROBOT
+) -> ModbotProcess:
+    return group.start(
+        "world", "world", str(ASSEMBLY), "--robot", robot, "--connect", endpoint, *extra
+    )
+
+
+def _start_robot(robot: str, *world_options: str) -> Iterator[Robot]:
     endpoint = f"tcp/127.0.0.1:{free_local_port()}"
     group = process_group()
     try:
-        leader = group.start(
-            "leader", "leader", "--robot", ROBOT, "--listen", endpoint, "--telemetry-timeout", "2"
-        )
-        leader.wait_for("ready", 30)
-        world = group.start(
-            "world", "world", str(ASSEMBLY), "--robot", ROBOT, "--connect", endpoint
-        )
-        world.wait_for("ready", 30)
-        modules = {m: _start_module(group, m, endpoint) for m in MODULES}
-        online = {m: _online_at(p.wait_for("ready", 40)) for m, p in modules.items()}
+        leader = _start_leader(group, endpoint, robot)
+        leader.wait_for("ready", 60)
+        world = _start_world(group, endpoint, *world_options, robot=robot)
+        world.wait_for("ready", 60)
+        modules = {m: _start_module(group, m, endpoint, robot) for m in MODULES}
+        online = {m: _online_at(p.wait_for("ready", 60)) for m, p in modules.items()}
         yield Robot(endpoint, group, leader, world, modules, online)
     finally:
         group.close()
+
+
+@pytest.fixture(scope="module")
+def robot() -> Iterator[Robot]:
+    """The robot with its world in real time."""
+    yield from _start_robot(ROBOT)
 
 
 @pytest.fixture
@@ -98,7 +119,9 @@ async def observer(robot: Robot) -> AsyncIterator[Agent]:
         await platform.stop()
 
 
-def _follow(robot: Robot, *extra: str) -> subprocess.Popen[str]:
+def _follow(
+    robot: Robot, *extra: str, name: str = ROBOT, points: Path = VARIANT
+) -> subprocess.Popen[str]:
     return subprocess.Popen(
         [
             sys.executable,
@@ -106,11 +129,11 @@ def _follow(robot: Robot, *extra: str) -> subprocess.Popen[str]:
             "modbot",
             "follow",
             "--robot",
-            ROBOT,
+            name,
             "--connect",
             robot.endpoint,
             "--points",
-            str(VARIANT),
+            str(points),
             "--json",
             *extra,
         ],
@@ -118,7 +141,7 @@ def _follow(robot: Robot, *extra: str) -> subprocess.Popen[str]:
         stderr=subprocess.PIPE,
         text=True,
         cwd=ROOT,
-        env={**__import__("os").environ, "MODBOT_PLATFORM_KEY": KEY},
+        env={**os.environ, "MODBOT_PLATFORM_KEY": KEY},
     )
 
 
@@ -128,13 +151,35 @@ def _outputs(robot: Robot) -> str:
     return "\n".join(f"--- {p.name}:\n" + "".join(p.output[-15:]) for p in processes)
 
 
-def _in_process_run() -> list[dict]:
-    """The same case study run in-process, in lock-step: the anchor of the distributed run."""
+def _run_follow(robot: Robot, *extra: str, timeout_s: float = 240, **options: object) -> dict:
+    follow = _follow(robot, *extra, **options)  # type: ignore[arg-type]
+    try:
+        out, err = follow.communicate(timeout=timeout_s)
+    finally:
+        if follow.poll() is None:
+            follow.kill()
+    assert follow.returncode == 0, out + err + _outputs(robot)
+    report = json.loads(out)
+    assert report["ok"] and report["geometry"] == "cartesian"
+    return report
+
+
+def _assert_equals_its_replay(report: dict, points: Path) -> None:
+    """The lock-step run's trajectory phase against the same phase replayed in-process."""
     robot = load(ASSEMBLY)
-    points = parse_key_points_csv(VARIANT.read_text(), str(VARIANT))
-    plan = plan_trajectory(robot, points.points, times=points.times, spline="clamped")
-    result = simulate_plan(plan, SimulatedWorld(robot), make_controllers(robot, "ct"))
-    return [j.as_dict() for j in result.joints]
+    key_points = parse_key_points_csv(points.read_text(), str(points))
+    plan = plan_trajectory(robot, key_points.points, times=key_points.times, spline="clamped")
+    phase = report["lockstep"][-1]
+    assert not phase["faults"], phase["faults"]
+    replay = replay_phase(robot, phase, plan, controller="ct")
+    assert replay.ticks == phase["end_tick"] - phase["start_tick"]
+    for joint, anchor, q_end, q_anchor in zip(
+        report["joints"], replay.tracking, phase["end_positions"], replay.positions, strict=True
+    ):
+        assert joint["samples"] == anchor.samples
+        for name in ("rms_error_m", "max_error_m", "final_error_m"):
+            assert abs(joint[name] - getattr(anchor, name)) <= EQUAL_M, (name, joint, anchor)
+        assert abs(q_end - q_anchor) <= EQUAL_M, (joint["module_id"], q_end, q_anchor)
 
 
 @pytest.mark.timeout(90)
@@ -150,30 +195,26 @@ def test_the_robot_configures_itself_from_its_module_processes(robot: Robot) -> 
     assert latency < 1.0, f"self-configuration took {latency:.3f} s"
 
 
-@pytest.mark.timeout(120)
-def test_follow_runs_the_case_study_variant_close_to_the_in_process_run(robot: Robot) -> None:
-    follow = _follow(robot)
-    anchor = _in_process_run()
-    try:
-        out, err = follow.communicate(timeout=90)
-    finally:
-        if follow.poll() is None:
-            follow.kill()
-    assert follow.returncode == 0, out + err + _outputs(robot)
-    report = json.loads(out)
-    assert report["ok"] and report["geometry"] == "cartesian"
-    distributed = report["joints"]
-    assert [j["module_id"] for j in distributed] == [j["module_id"] for j in anchor]
-    for over_zenoh, in_process in zip(distributed, anchor, strict=True):
-        assert over_zenoh["samples"] > 7000  # the whole 8 s trajectory at 1 kHz, per module
-        assert over_zenoh["rms_error_m"] <= in_process["rms_error_m"] + RMS_MARGIN_M, over_zenoh
-        assert over_zenoh["final_error_m"] <= in_process["final_error_m"] + FINAL_MARGIN_M
-
-
-async def _truth(observer: Agent) -> dict:
-    state = await observer.request(world_agent_name(ROBOT), "state", {}, timeout=5)
+async def _truth(observer: Agent, robot: str = ROBOT) -> dict:
+    state = await observer.request(world_agent_name(robot), "state", {}, timeout=5)
     assert isinstance(state, dict)
     return state
+
+
+@pytest.mark.timeout(180)
+async def test_follow_in_real_time_ends_cleanly_without_an_end_stop_impact(
+    robot: Robot, observer: Agent
+) -> None:
+    """What holds at any load: a clean success over the whole trajectory, and no joint hits
+    a stop. How closely it tracks in real time is a benchmark figure (bench_distributed)."""
+    before = await _truth(observer)
+    report = await asyncio.to_thread(_run_follow, robot)
+    after = await _truth(observer)
+    assert [j["module_id"] for j in report["joints"]] == list(MODULES)
+    for joint in report["joints"]:
+        assert joint["samples"] > 7000  # the whole 8 s trajectory at 1 kHz, per module
+    for start, end in zip(before["modules"], after["modules"], strict=True):
+        assert end["end_stop_hits"] == start["end_stop_hits"], (start, end)
 
 
 @pytest.mark.timeout(120)
@@ -211,12 +252,54 @@ async def test_a_module_killed_mid_motion_fails_the_task_and_the_others_hold(
     assert dead["watchdog_tripped"], "the dead module's valve was not centred"
 
 
-@pytest.mark.timeout(90)
+@pytest.mark.timeout(120)
 def test_the_robot_is_restored_when_the_module_comes_back(robot: Robot) -> None:
-    started = time.monotonic()
     robot.leader.drain()
     robot.modules["x"] = _start_module(robot.group, "x", robot.endpoint)
-    robot.modules["x"].wait_for("ready", 40)
-    line = robot.leader.wait_for("chain z → x → y", 30)
+    robot.modules["x"].wait_for("ready", 60)
+    line = robot.leader.wait_for("chain z → x → y", 60)
     assert "configured as cartesian" in line
-    assert time.monotonic() - started < 60
+
+
+async def _loop_ticks(observer: Agent, module_id: str) -> int:
+    status = await observer.request(
+        names.control_agent_name(module_id, ROBOT), "status", {}, timeout=5
+    )
+    assert status["loop"]["running"] and status["loop"]["error"] is None, status
+    return int(status["loop"]["ticks"])
+
+
+@pytest.mark.timeout(150)
+async def test_a_restarted_world_is_rejoined_and_its_absence_is_named(
+    robot: Robot, observer: Agent
+) -> None:
+    robot.leader.drain()
+    robot.world.kill()
+    line = await asyncio.to_thread(robot.leader.wait_for, "degraded", 30)
+    assert f"the world process of robot {ROBOT!r} vanished" in line, line
+    ticks = {m: await _loop_ticks(observer, m) for m in MODULES}
+    await asyncio.sleep(1.0)
+    for module_id in MODULES:  # a sensor gap holds the loops; it does not end them
+        assert await _loop_ticks(observer, module_id) > ticks[module_id]
+    robot.world = _start_world(robot.group, robot.endpoint)
+    await asyncio.to_thread(robot.world.wait_for, "ready", 60)
+    line = await asyncio.to_thread(robot.leader.wait_for, f"robot {ROBOT}: ready", 60)
+    assert all(p.popen.poll() is None for p in robot.modules.values()), "a module restarted"
+    state = await _truth(observer)
+    assert all(m["end_stop_hits"] == 0 for m in state["modules"]), state["modules"]
+
+
+@pytest.mark.timeout(180)
+async def test_a_client_gives_up_on_a_gone_leader_and_a_restarted_leader_is_rejoined(
+    robot: Robot, observer: Agent
+) -> None:
+    robot.leader.kill()
+    begun = time.monotonic()
+    with pytest.raises(LeaderGone, match=f"{ROBOT}.leader"):
+        await wait_until_ready(observer, ROBOT, 60)
+    assert time.monotonic() - begun < LEADER_TIMEOUT_S + 5  # not the 60 s it may wait
+    robot.leader = _start_leader(robot.group, robot.endpoint)
+    await asyncio.to_thread(robot.leader.wait_for, "configured as cartesian", 90)
+    assert all(p.popen.poll() is None for p in robot.modules.values()), "a module restarted"
+    status = await wait_until_ready(observer, ROBOT, 30)
+    assert [m["id"] for m in status["modules"]] == sorted(MODULES)

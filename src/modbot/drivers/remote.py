@@ -44,6 +44,7 @@ world waits for the slowest module), so neither the stale hold nor the gap appli
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import math
 import threading
 import time
@@ -118,8 +119,9 @@ class RemoteDriverStatistics:
 
     ``received``: samples that arrived; ``gaps``: samples the world sent that never arrived
     (sequence numbers skipped); ``sensor_gaps``: stretches longer than ``stale_after_s``
-    without a sample (each raised `SensorGap` until samples came back); ``repeated_reads``: reads that returned the same sample as
-    the read before (no new one arrived within a loop period); ``commands``: valve commands
+    without a sample (each raised `SensorGap` until samples came back); ``repeated_reads``:
+    reads that returned the same sample as the read before (no new one arrived within a
+    loop period); ``commands``: valve commands
     published (after coalescing); ``stale_holds``: commands replaced by the valve centre
     because the newest sample was older than ``hold_after_s``. ``latency`` is arrival time −
     sample time: what the transport and its threads add, without the phase between the two
@@ -375,10 +377,10 @@ class RemoteDriver:
         if self.publish_from_caller or loop is None:
             self._publish(volts, tick)
             return
-        try:  # every answer goes out, none is coalesced: the world waits for each
+        # every answer goes out, none is coalesced: the world waits for each; a closed event
+        # loop means the process is shutting down
+        with contextlib.suppress(RuntimeError):
             loop.call_soon_threadsafe(self._publish, volts, tick)
-        except RuntimeError:  # the event loop closed under us: the process is shutting down
-            pass
 
     def stop(self) -> None:
         self.set_valve(self.valve_centre_v)

@@ -158,7 +158,14 @@ class ModuleLoop:
             self.sensor_gap = gap
             self._was_stopped = True
             return
-        self.sensor_gap = None
+        if self.sensor_gap is not None:  # the gap ended: hold where the joint is found now
+            self.sensor_gap = None
+            command = command.next(
+                mode="stopped" if command.mode == "stopped" else "hold",
+                trajectory=None,
+                hold=JointReference(reading.position),
+            )
+            self._command = command
         if command.serial != self._serial or not self._started:
             self._take_up(command, reading.position)
         controller = self._controller

@@ -248,7 +248,8 @@ class HostedModuleController(ModuleController):
 
     async def setup(self) -> None:
         if self.lockstep:
-            resource = self.platform.agents.get(names.resource_agent_name(self.module_id, self.robot))
+            name = names.resource_agent_name(self.module_id, self.robot)
+            resource = self.platform.agents.get(name)
             if not isinstance(resource, HostedResourceAgent) or not resource.remote.lockstep:
                 raise RuntimeSetupError(
                     f"module {self.module_id!r}: a lock-step controller needs its hosted "

@@ -34,6 +34,8 @@ listeners (Zenoh's receiving thread) and are handed over under one condition var
 from __future__ import annotations
 
 import asyncio
+import contextlib
+import functools
 import logging
 import math
 import threading
@@ -126,7 +128,7 @@ class LockstepWorldServer(WorldServer):
             platform.publish(wires.sensor_topic, self._tick_sample(wires, self.tick))
         for wires in self.modules.values():
             subscription = platform.subscribe(wires.valve_topic, maxsize=1)
-            subscription.listen(lambda topic, value, wires=wires: self._on_answer(wires, value))
+            subscription.listen(functools.partial(self._on_answer, wires))
             self._subscriptions.append(subscription)
         self._thread = threading.Thread(
             target=self._run, name=f"lock-step world {self.robot_name}", daemon=True
@@ -210,10 +212,10 @@ class LockstepWorldServer(WorldServer):
             raise RuntimeSetupError(f"world {self.robot_name}: a snapshot needs a pause first")
         with self._lock:
             return {"tick": self.tick, "time": float(self.world.time),
-                    "world": self.world.snapshot()}  # type: ignore[dict-item]
+                    "world": self.world.snapshot()}
 
     # -- answers (transport's receiving thread) ---------------------------------------------
-    def _on_answer(self, wires: _ModuleWires, value: JSONValue) -> None:
+    def _on_answer(self, wires: _ModuleWires, topic: str, value: JSONValue) -> None:
         try:
             volts = valve_from_json(value, wires.valve_topic)
             tick = sample_tick(value)
@@ -328,10 +330,10 @@ class LockstepWorldServer(WorldServer):
             for topic, sample in batch:
                 platform.publish(topic, sample)
             return
-        try:  # every batch goes out (none is coalesced): the world waits for its answers
+        # every batch goes out (none is coalesced): the world waits for its answers; a closed
+        # event loop means the process is shutting down
+        with contextlib.suppress(RuntimeError):
             loop.call_soon_threadsafe(self._publish_batch, batch)
-        except RuntimeError:  # the event loop closed: the process is shutting down
-            pass
 
     def _publish_batch(self, batch: list[tuple[str, dict[str, JSONValue]]]) -> None:
         if self._platform is not None:

@@ -102,8 +102,8 @@ class WorldAgent(Agent):
     def run_until(self, until: float) -> dict[str, JSONValue]:
         return self._master().run_until(float(until))
 
-    @native_skill(doc="Lock-step: leave a pause, paced to real time again")
-    def resume(self) -> dict[str, JSONValue]:
+    @native_skill("resume", doc="Lock-step: leave a pause, paced to real time again")
+    def resume_clock(self) -> dict[str, JSONValue]:
         return self._master().resume()
 
     @native_skill(doc="Apply an external force along a module's joint for a while")

@@ -17,9 +17,9 @@ from pathlib import Path
 from modbot.agents import Platform
 from modbot.agents.clock import run_realtime
 from modbot.mechatronic.names import check_name, world_presence_topic
+from modbot.runtime.lockstep_world import LockstepWorldServer
 from modbot.runtime.network import NetworkOptions, publishes_from_any_thread, wait_for_signal
 from modbot.runtime.realtime import prepare_realtime_process
-from modbot.runtime.lockstep_world import LockstepWorldServer
 from modbot.runtime.world_agent import WorldAgent, world_agent_name
 from modbot.runtime.world_server import WorldServer
 

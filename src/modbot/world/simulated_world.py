@@ -249,7 +249,7 @@ class SimulatedWorld:
             target[...] = value
         self._steps = int(snapshot["steps"])  # type: ignore[call-overload]
         self._since_refresh = int(snapshot["since_refresh"])  # type: ignore[call-overload]
-        self._rng.bit_generator.state = snapshot["rng"]
+        self._rng.bit_generator.state = snapshot["rng"]  # type: ignore[assignment]
         self._reading = None
 
     def joint_state(self) -> tuple[FloatArray, FloatArray]:
