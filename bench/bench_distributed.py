@@ -9,21 +9,29 @@ Figures, each with its anchor measured in the same run:
   chain and starting it again (re-configuration with warm processes);
 * the case-study variant submitted with `modbot follow`: tracking error per joint against
   the same plan and controllers run in-process in lock-step (`simulate_plan`), and each
-  module's control-loop period error (p99) and missed deadlines during the run.
+  module's control-loop period error (p99) and missed deadlines during the run;
+* the same with the world as time master (``modbot world --clock lockstep``): the largest
+  difference, over joints and over RMS / max / final error and end position, between the
+  distributed run's trajectory phase and its in-process replay (`replay_phase`, same
+  state at the phase's start), and the wall time of the phase against the replay's
+  (ratio) — once on the machine as it is and once while two busy-loop processes load it.
 
     python bench/bench_distributed.py [--quick] [--json]
 
-`--quick` does one start-up and the case study (≤ 30 s on an idle 2-core machine).
+`--quick` does one start-up, the real-time case study and one lock-step run of a short
+two-point task (no busy loops); on this 2-core machine it takes ≈ 30 s idle, minutes loaded.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -41,6 +49,7 @@ from modbot.runtime.launcher import ProcessGroup
 from modbot.runtime.leader_host import LeaderHostOptions, start_leader_host
 from modbot.runtime.module_host import ModuleHostOptions, start_module_host
 from modbot.runtime.network import NetworkOptions, free_local_port
+from modbot.runtime.replay import replay_phase
 from modbot.runtime.world_agent import WorldAgent, world_agent_name
 from modbot.runtime.world_server import WorldServer
 from modbot.world import SimulatedWorld
@@ -142,12 +151,14 @@ async def _loop_statistics(endpoint: str) -> dict[str, Any]:
         await platform.stop()
 
 
-def _follow(endpoint: str) -> dict[str, Any]:
+def _follow(
+    endpoint: str, robot: str = "bench", points: Path = VARIANT, timeout_s: float = 120
+) -> dict[str, Any]:
     run = subprocess.run(
-        [sys.executable, "-m", "modbot", "follow", "--robot", "bench", "--connect", endpoint,
-         "--points", str(VARIANT), "--json"],
-        capture_output=True, text=True, timeout=120, cwd=ROOT,
-        env={**__import__("os").environ, "MODBOT_PLATFORM_KEY": KEY},
+        [sys.executable, "-m", "modbot", "follow", "--robot", robot, "--connect", endpoint,
+         "--points", str(points), "--json"],
+        capture_output=True, text=True, timeout=timeout_s, cwd=ROOT,
+        env={**os.environ, "MODBOT_PLATFORM_KEY": KEY},
     )  # fmt: skip
     if run.returncode != 0:
         raise RuntimeError(f"modbot follow failed ({run.returncode}): {run.stdout} {run.stderr}")
@@ -192,12 +203,82 @@ def run_distributed(reconfigurations: int) -> dict[str, Any]:
         group.close()
 
 
+#: Busy-loop processes of the loaded lock-step run, and their bound (s).
+BUSY_LOOPS = 2
+BUSY_LIMIT_S = 600
+
+
+def _replay_figures(report: dict[str, Any], points: Path) -> dict[str, Any]:
+    """The distributed lock-step phase against its in-process replay."""
+    robot = load(ASSEMBLY)
+    key_points = parse_key_points_csv(points.read_text(), str(points))
+    plan = plan_trajectory(robot, key_points.points, times=key_points.times, spline="clamped")
+    phase = report["lockstep"][-1]
+    replay = replay_phase(robot, phase, plan, controller="ct")
+    differences = []
+    for joint, anchor, q_end, q_anchor in zip(
+        report["joints"], replay.tracking, phase["end_positions"], replay.positions, strict=True
+    ):
+        differences += [abs(joint[n] - getattr(anchor, n))
+                        for n in ("rms_error_m", "max_error_m", "final_error_m")]
+        differences.append(abs(q_end - q_anchor))
+    ticks = phase["end_tick"] - phase["start_tick"]
+    return {
+        "max_difference_m": max(differences),
+        "equal_to_1e-9_m": max(differences) <= 1e-9,
+        "ticks": ticks,
+        "answer_faults": len(phase["faults"]),
+        "wall_s_distributed": round(phase["wall_s"], 2),
+        "wall_s_in_process": round(replay.wall_s, 3),
+        "wall_ratio_distributed_over_in_process": round(phase["wall_s"] / replay.wall_s, 1),
+        "tick_ms_distributed": round(phase["wall_s"] / ticks * 1e3, 3),
+        "rms_error_mm": [round(j["rms_error_m"] * 1e3, 3) for j in report["joints"]],
+        "load_average_1min": round(os.getloadavg()[0], 1),
+    }
+
+
+def run_lockstep(points: Path, *, loaded: bool) -> dict[str, Any]:
+    """Start the robot with a lock-step world, run `modbot follow` (idle, then loaded)."""
+    endpoint = f"tcp/127.0.0.1:{free_local_port()}"
+    group = ProcessGroup(KEY, cwd=ROOT)
+    try:
+        leader = group.start("leader", "leader", "--robot", "lockstep", "--listen", endpoint)
+        leader.wait_for("ready", 60)
+        world = group.start("world", "world", str(ASSEMBLY), "--robot", "lockstep",
+                            "--connect", endpoint, "--clock", "lockstep")  # fmt: skip
+        world.wait_for("ready", 60)
+        modules = [
+            group.start(
+                f"module {m}", "module", "--id", m, "--robot", "lockstep", "--connect", endpoint
+            )
+            for m in MODULES
+        ]
+        for module in modules:
+            module.wait_for("ready", 90)
+        leader.wait_for("configured as", 60)
+        figures = {"idle": _replay_figures(_follow(endpoint, "lockstep", points, 900), points)}
+        if loaded:
+            busy = [subprocess.Popen(["timeout", str(BUSY_LIMIT_S), sys.executable, "-c",
+                                      "while True: pass"]) for _ in range(BUSY_LOOPS)]  # fmt: skip
+            try:
+                report = _follow(endpoint, "lockstep", points, 900)
+                figures["loaded"] = _replay_figures(report, points)
+            finally:
+                for process in busy:
+                    process.kill()
+                    process.wait(5)
+        return figures
+    finally:
+        group.close()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="one start-up and the case study")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args()
     started = time.monotonic()
+    figures_load = round(os.getloadavg()[0], 1)
     anchor_runs = 1 if args.quick else 3
     anchor_ms = [run_realtime(_in_process_configuration) for _ in range(anchor_runs)]
     distributed = run_distributed(0 if args.quick else 3)
@@ -213,6 +294,7 @@ def main() -> None:
         "configuration_ratio_zenoh_over_in_process": round(median_ms / anchor_median, 2),
         "goal_configuration_ms": GOAL_CONFIGURATION_MS,
         "goal_configuration_met": median_ms <= GOAL_CONFIGURATION_MS,
+        "load_average_1min_start": figures_load,
     }
     for joint, in_process in zip(distributed["follow"]["joints"], lock_step, strict=True):
         module = joint["module_id"]
@@ -238,6 +320,13 @@ def main() -> None:
         "ticks": world_loop["ticks"],
         "valve_watchdog_trips": world_loop["watchdog_trips"],
     }
+    if args.quick:
+        short = Path(tempfile.mkdtemp()) / "two_points.csv"
+        short.write_text("x,y,z,t\n0.12,0.10,0.05,0\n0.20,0.22,0.15,1.5\n", encoding="utf-8")
+        figures["lockstep_two_points"] = run_lockstep(short, loaded=False)
+    else:
+        figures["lockstep_case_study"] = run_lockstep(VARIANT, loaded=True)
+    figures["load_average_1min_end"] = round(os.getloadavg()[0], 1)
     figures["wall_s"] = round(time.monotonic() - started, 1)
     if args.json:
         print(json.dumps(figures))

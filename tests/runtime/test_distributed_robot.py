@@ -47,6 +47,9 @@ VARIANT = EXAMPLES / "case_study_variant.csv"
 MODULES = ("z", "x", "y")
 #: The lock-step run must equal its in-process replay to this (m, per joint).
 EQUAL_M = 1e-9
+#: The longest a process may take to start (s): on 2 cores loaded to 15–20 the five
+#: processes of a robot take a minute to import, connect and configure.
+STARTUP_S = 150
 
 
 @dataclass
@@ -92,11 +95,11 @@ def _start_robot(robot: str, *world_options: str) -> Iterator[Robot]:
     group = process_group()
     try:
         leader = _start_leader(group, endpoint, robot)
-        leader.wait_for("ready", 60)
+        leader.wait_for("ready", STARTUP_S)
         world = _start_world(group, endpoint, *world_options, robot=robot)
-        world.wait_for("ready", 60)
+        world.wait_for("ready", STARTUP_S)
         modules = {m: _start_module(group, m, endpoint, robot) for m in MODULES}
-        online = {m: _online_at(p.wait_for("ready", 60)) for m, p in modules.items()}
+        online = {m: _online_at(p.wait_for("ready", STARTUP_S)) for m, p in modules.items()}
         yield Robot(endpoint, group, leader, world, modules, online)
     finally:
         group.close()
@@ -182,9 +185,9 @@ def _assert_equals_its_replay(report: dict, points: Path) -> None:
         assert abs(q_end - q_anchor) <= EQUAL_M, (joint["module_id"], q_end, q_anchor)
 
 
-@pytest.mark.timeout(90)
+@pytest.mark.timeout(4 * STARTUP_S)  # the fixture's start-up counts in the first test
 def test_the_robot_configures_itself_from_its_module_processes(robot: Robot) -> None:
-    line = robot.leader.wait_for("configured as", 30)
+    line = robot.leader.wait_for("configured as", 60)
     assert "cartesian PPP robot, chain z → x → y" in line
     rows = [robot.leader.wait_for(f"  {i}    ", 5) for i in (1, 2, 3)]
     for row in rows:  # Table 4.2: θ = 90°, a = 0, α = 90°, prismatic

@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 
 from .test_distributed_robot import (
+    STARTUP_S,
     VARIANT,
     Robot,
     _assert_equals_its_replay,
@@ -37,7 +38,7 @@ def lockstep_robot() -> Iterator[Robot]:
     yield from _start_robot(LOCKSTEP_ROBOT, "--clock", "lockstep", "--answer-timeout", "5")
 
 
-@pytest.mark.timeout(300)
+@pytest.mark.timeout(4 * STARTUP_S + 300)  # the fixture's start-up counts in the first test
 def test_lockstep_case_study_equals_its_in_process_replay(lockstep_robot: Robot) -> None:
     lockstep_robot.leader.wait_for("configured as", 60)
     report = _run_follow(lockstep_robot, name=LOCKSTEP_ROBOT)
