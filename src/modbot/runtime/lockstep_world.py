@@ -51,6 +51,7 @@ from modbot.world import WorldConfigurationError
 if TYPE_CHECKING:
     from modbot.agents.message import JSONValue
     from modbot.agents.platform import Platform
+    from modbot.model import Robot
 
 _log = logging.getLogger(__name__)
 
@@ -94,7 +95,7 @@ class LockstepWorldServer(WorldServer):
     clock_mode = "lockstep"
 
     def __init__(
-        self, robot: Any, robot_name: str, *, answer_timeout_s: float = 1.0, **options: Any
+        self, robot: Robot, robot_name: str, *, answer_timeout_s: float = 1.0, **options: Any
     ) -> None:
         if not (math.isfinite(answer_timeout_s) and answer_timeout_s > 0):
             raise RuntimeSetupError(
