@@ -29,6 +29,8 @@ import asyncio
 import logging
 import math
 import time
+from collections.abc import Awaitable, Callable, Mapping
+from dataclasses import dataclass, field
 from typing import Any
 
 from modbot.agents import AgentId, CyclicBehaviour, ProtocolError, TickerBehaviour
@@ -36,7 +38,7 @@ from modbot.agents.message import JSONValue
 from modbot.agents.topics import TopicSubscription
 from modbot.mechatronic import names
 from modbot.mechatronic.errors import TaskFailed
-from modbot.mechatronic.leader import CoalitionLeader
+from modbot.mechatronic.leader import CoalitionLeader, TaskExecution
 from modbot.motion import TrajectoryPlan
 from modbot.runtime.world_agent import world_agent_name
 
@@ -50,6 +52,126 @@ _CLOCK_POLL_S = 0.02
 
 class WorldVanished(TaskFailed):
     """The world process stopped announcing itself while the robot needed it."""
+
+
+WorldRequest = Callable[[str, dict[str, JSONValue]], Awaitable[dict[str, Any]]]
+
+
+@dataclass
+class WorldExecution(TaskExecution):
+    """`TaskExecution` for a robot whose world is a process: lock-step phases, and failures
+    that name the world when it is the world that vanished (see the module docstring).
+
+    ``ask_world`` requests an action of the world agent; ``world_gone`` returns why the
+    world counts as vanished (None while it is there); ``lockstep`` whether the world is
+    the time master now; ``latest`` is the newest telemetry sample of each module.
+    """
+
+    ask_world: WorldRequest | None = None
+    world_gone: Callable[[], str | None] = lambda: None
+    lockstep: Callable[[], bool] = lambda: False
+    latest: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    phases: list[dict[str, JSONValue]] = field(default_factory=list)
+
+    async def abort(self, chain: tuple[str, ...], lost: list[str]) -> None:
+        gone = self.world_gone()
+        if gone is None:
+            await super().abort(chain, lost)
+            return
+        held = await self.hold_all(chain)
+        raise WorldVanished(
+            f"{gone}; modules {', '.join(lost)} fell silent with it",
+            {"component": "world", "silent_modules": lost, "held": held},
+        )
+
+    async def run(
+        self,
+        plan: TrajectoryPlan,
+        chain: tuple[str, ...],
+        task_id: str,
+        *,
+        progress: tuple[float, float],
+        settle_s: float | None = None,
+    ) -> tuple[float, list[dict[str, JSONValue]]]:
+        if not self.lockstep() or self.ask_world is None:
+            return await super().run(plan, chain, task_id, progress=progress, settle_s=settle_s)
+        ask = self.ask_world
+        settle = self.settle_s if settle_s is None else settle_s
+        paused = await ask("pause", {})
+        start = float(paused["time"]) + self.lead_s
+        done_at = start + plan.duration + settle
+        phase: dict[str, JSONValue] = {
+            "task_id": task_id,
+            "start_tick": paused["tick"],
+            "start_time": start,
+            "done_at": done_at,
+            "snapshot": paused["snapshot"],
+        }
+        resumed = False
+        try:
+            calls = [
+                self.request(
+                    module_id,
+                    "follow",
+                    {"trajectory": trajectory.to_dict(), "start_time": start, "task_id": task_id},
+                )
+                for module_id, trajectory in zip(chain, plan.joints, strict=True)
+            ]
+            outcomes = await asyncio.gather(*calls, return_exceptions=True)
+            for module_id, outcome in zip(chain, outcomes, strict=True):
+                if isinstance(outcome, BaseException):
+                    await ask("resume", {})
+                    resumed = True
+                    await self.hold_all(chain)
+                    raise TaskFailed(
+                        f"module {module_id!r} did not take its trajectory: {outcome}; the "
+                        "robot holds its position",
+                        {"module_id": module_id},
+                    ) from None
+            await ask("run_until", {"until": done_at})
+            begun = time.monotonic()
+            while True:
+                clock = await ask("clock", {})
+                now = float(clock["time"])
+                lost = self._silent_in_world_time(chain, now)
+                lost += [m for m in chain if m in self.table.lost]
+                if lost:
+                    await ask("resume", {})
+                    resumed = True
+                    await self.abort(chain, sorted(set(lost)))
+                if clock["paused"]:
+                    break
+                low, high = progress
+                fraction = min(max((now - start) / max(plan.duration, 1e-9), 0.0), 1.0)
+                self.on_progress(low + (high - low) * fraction)
+                await asyncio.sleep(_CLOCK_POLL_S)
+            wall = time.monotonic() - begun
+            results = await self.results(chain, task_id)
+            end = await ask("pause", {})  # paused already: the world's state at the end
+            phase.update(
+                end_tick=end["tick"],
+                end_time=end["time"],
+                wall_s=wall,
+                end_positions=end["snapshot"]["world"]["q"],
+                faults=[f for f in end["faults"] if f["tick"] >= paused["tick"]],
+            )
+            self.phases.append(phase)
+            del self.phases[:-4]
+        finally:
+            if not resumed and self.world_gone() is None:
+                await ask("resume", {})
+        return start, results
+
+    def _silent_in_world_time(self, chain: tuple[str, ...], now: float) -> list[str]:
+        """Modules that sent no telemetry for longer than the timeout, in world time."""
+        timeout = self.telemetry_timeout_s
+        silent = []
+        for module_id in chain:
+            t = self.latest.get(module_id, {}).get("t")
+            sampled = float(t) if isinstance(t, int | float) else -math.inf
+            if now - sampled > timeout:
+                silent.append(module_id)
+        return silent
 
 
 class HostedLeader(CoalitionLeader):
@@ -69,9 +191,22 @@ class HostedLeader(CoalitionLeader):
         self.world_clock: str | None = None
         self.world_seen: float | None = None  # time.monotonic() of its last presence
         self.world_vanished = False
-        self.phases: list[dict[str, JSONValue]] = []
         self._presence: TopicSubscription | None = None
-        self._world_time = -math.inf
+        base = self.execution
+        self.execution = WorldExecution(
+            request=base.request,
+            clock=base.clock,
+            table=base.table,
+            last_seen=base.last_seen,
+            on_progress=base.on_progress,
+            lead_s=base.lead_s,
+            settle_s=base.settle_s,
+            telemetry_timeout_s=base.telemetry_timeout_s,
+            ask_world=self._ask_world,
+            world_gone=self._world_gone,
+            lockstep=lambda: self.world_clock == "lockstep",
+            latest=self.latest,
+        )
 
     async def setup(self) -> None:
         await super().setup()
@@ -106,8 +241,11 @@ class HostedLeader(CoalitionLeader):
         seen = self.world_seen
         return math.inf if seen is None else time.monotonic() - seen
 
-    def _world_gone_message(self) -> str:
+    def _world_gone(self) -> str | None:
+        """Why the world counts as vanished now, or None while it is there."""
         silence = self.world_silence_s()
+        if not (self.world_vanished or silence > self.world_timeout_s):
+            return None
         since = "ever" if math.isinf(silence) else f"for {silence:.1f} s"
         return (
             f"the world process of robot {self.robot_name!r} vanished (no presence {since}); "
@@ -121,19 +259,20 @@ class HostedLeader(CoalitionLeader):
 
     async def _watch(self) -> None:
         """Periodic: tell the truth about the world and idle modules in the status."""
-        if self.world_seen is not None and self.world_silence_s() > self.world_timeout_s:
+        gone = self._world_gone() if self.world_seen is not None else None
+        if gone is not None:
             if not self.world_vanished:
                 self.world_vanished = True
-                _log.warning("%s: %s", self.name, self._world_gone_message())
-                if not self._task_running() and self.robot_state in ("ready", "configuring"):
-                    self.robot_state = "degraded"
-                    self.message = self._world_gone_message()
-                    self._publish_status()
+                _log.warning("%s: %s", self.name, gone)
+            if not self._task_running() and self.robot_state in ("ready", "configuring"):
+                self.robot_state = "degraded"
+                self.message = gone
+                self._publish_status()
             return
         if self._task_running() or self.robot is None or self.world_clock == "lockstep":
             return  # a paused lock-step world sends no telemetry: nothing is silent then
         silent = [
-            m for m in self._silent_modules(self.clock.now())
+            m for m in self.execution.silent_modules(self.chain, self.clock.now())
             if m in self.last_seen and m not in self.lost
         ]
         if silent:
@@ -141,108 +280,12 @@ class HostedLeader(CoalitionLeader):
                 self.lost[module_id] = "silent"
             await self.reconfigure()
 
-    async def _abort(self, lost: list[str]) -> None:
-        if self.world_vanished or self.world_silence_s() > self.world_timeout_s:
-            others = list(self.chain)
-            held = await self._hold_all(others)
-            self.robot_state = "degraded"
-            self.message = self._world_gone_message()
-            raise WorldVanished(
-                f"{self._world_gone_message()}; modules {', '.join(lost)} fell silent with it",
-                {"component": "world", "world": self.world.name, "silent_modules": lost,
-                 "held": held},
-            )
-        await super()._abort(lost)
-
-    # -- lock-step phases -------------------------------------------------------------------
-    async def _execute(
-        self, plan: TrajectoryPlan, *, progress: tuple[float, float], settle_s: float | None = None
-    ) -> tuple[float, list[dict[str, JSONValue]]]:
-        if self.world_clock != "lockstep":
-            return await super()._execute(plan, progress=progress, settle_s=settle_s)
-        settle = self.settle_s if settle_s is None else settle_s
-        task_id = self.task.id if self.task else ""
-        chain = self.chain
-        paused = await self._ask_world("pause", {})
-        start = float(paused["time"]) + self.lead_s
-        done_at = start + plan.duration + settle
-        self._world_time = float(paused["time"])
-        phase: dict[str, JSONValue] = {
-            "task_id": task_id,
-            "start_tick": paused["tick"],
-            "start_time": start,
-            "done_at": done_at,
-            "snapshot": paused["snapshot"],
-        }
-        try:
-            calls = [
-                self._request_module(
-                    module_id,
-                    "follow",
-                    {"trajectory": trajectory.to_dict(), "start_time": start, "task_id": task_id},
-                )
-                for module_id, trajectory in zip(chain, plan.joints, strict=True)
-            ]
-            outcomes = await asyncio.gather(*calls, return_exceptions=True)
-            for module_id, outcome in zip(chain, outcomes, strict=True):
-                if isinstance(outcome, BaseException):
-                    await self._ask_world("resume", {})
-                    await self._hold_all(chain)
-                    raise TaskFailed(
-                        f"module {module_id!r} did not take its trajectory: {outcome}; the "
-                        "robot holds its position",
-                        {"module_id": module_id},
-                    ) from None
-            await self._ask_world("run_until", {"until": done_at})
-            begun = time.monotonic()
-            while True:
-                clock = await self._ask_world("clock", {})
-                self._world_time = float(clock["time"])
-                lost = self._silent_in_world_time() + [m for m in chain if m in self.lost]
-                if lost:
-                    await self._ask_world("resume", {})
-                    await self._abort(sorted(set(lost)))
-                if clock["paused"]:
-                    break
-                if self.task is not None:
-                    fraction = min(max((self._world_time - start) / max(plan.duration, 1e-9),
-                                       0.0), 1.0)
-                    low, high = progress
-                    self.task = self.task.model_copy(
-                        update={"progress": low + (high - low) * fraction}
-                    )
-                    self._publish_status()
-                await asyncio.sleep(_CLOCK_POLL_S)
-            wall = time.monotonic() - begun
-            results = await self._results(task_id)
-            end = await self._ask_world("pause", {})  # paused already: the state at the end
-            phase.update(end_tick=end["tick"], end_time=end["time"], wall_s=wall,
-                         end_positions=end["snapshot"]["world"]["q"],
-                         faults=[f for f in end["faults"] if f["tick"] >= paused["tick"]])
-            self.phases.append(phase)
-            del self.phases[:-4]
-        finally:
-            if not self.world_vanished:
-                await self._ask_world("resume", {})
-        return start, results
-
-    def _sample_time(self, module_id: str) -> float:
-        sample = self.latest.get(module_id, {})
-        t = sample.get("t")
-        return float(t) if isinstance(t, int | float) else -math.inf
-
-    def _silent_in_world_time(self) -> list[str]:
-        """Modules that sent no telemetry for longer than the timeout, in world time."""
-        timeout = self.telemetry_timeout_s
-        return [m for m in self.chain if self._world_time - self._sample_time(m) > timeout]
-
     async def _ask_world(self, action: str, args: dict[str, JSONValue]) -> dict[str, Any]:
         """A request to the world agent; its silence fails the task naming the world."""
         try:
             answer = await self.request(self.world, action, args,
                                         timeout=max(self.request_timeout_s, 6.0))
         except ProtocolError as error:
-            self.world_vanished = self.world_silence_s() > self.world_timeout_s
             raise WorldVanished(
                 f"the world process of robot {self.robot_name!r} did not answer {action!r}: "
                 f"{error}",
@@ -253,10 +296,12 @@ class HostedLeader(CoalitionLeader):
         return answer
 
     async def _run_task(self, action: str, work: Any) -> dict[str, JSONValue]:
-        self.phases = []
+        execution = self.execution
+        assert isinstance(execution, WorldExecution)
+        execution.phases.clear()
         result = await super()._run_task(action, work)
         if self.world_clock == "lockstep":
-            result["lockstep"] = list(self.phases)
+            result["lockstep"] = list(execution.phases)
         return result
 
 
