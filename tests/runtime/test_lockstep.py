@@ -9,11 +9,13 @@ Zenoh is in `test_distributed_robot.py`). A task's phase must equal its in-proce
 from __future__ import annotations
 
 import asyncio
+import json
 import time
 from collections.abc import AsyncIterator
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from modbot.agents import Agent, InProcessNetwork, InProcessTransport, Platform
@@ -29,6 +31,7 @@ from modbot.runtime.network import NetworkOptions
 from modbot.runtime.replay import replay_phase
 from modbot.runtime.world_agent import WorldAgent, world_agent_name
 from modbot.runtime.world_process import announce_presence
+from modbot.world import SimulatedWorld, WorldConfigurationError
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 ROBOT = "step1"
@@ -143,3 +146,22 @@ async def test_a_module_that_stops_answering_is_a_named_fault_not_a_silent_wait(
     assert "did not answer tick" in fault.reason and "valve is centred" in fault.reason
     await asyncio.sleep(0.3)
     assert server.tick > fault.tick + 10  # the world goes on without it
+
+
+def test_a_restored_world_steps_like_the_original_bit_for_bit() -> None:
+    robot = load(EXAMPLES / "cartesian_3dof.toml")
+    original = SimulatedWorld(robot, payload_kg=0.5, noise_seed=3)
+    original.reset()
+    volts = np.array([6.0, 4.2, 5.5])
+    for _ in range(50):
+        original.step(volts, 1e-3)
+    copy = SimulatedWorld(robot, payload_kg=0.5, noise_seed=3)
+    copy.restore(json.loads(json.dumps(original.snapshot())))  # through its wire form
+    for _ in range(200):
+        original.step(volts, 1e-3)
+        copy.step(volts, 1e-3)
+        assert original.read_sensors().position.tolist() == copy.read_sensors().position.tolist()
+    assert original.joint_state()[0].tolist() == copy.joint_state()[0].tolist()
+    assert original.time == copy.time
+    with pytest.raises(WorldConfigurationError, match="parameter table"):
+        SimulatedWorld(robot, payload_kg=1.0).restore(original.snapshot())

@@ -226,6 +226,7 @@ class SimulatedWorld:
         return {
             **{name: value.tolist() for name, value in arrays.items()},
             "params": self._params.tolist(),
+            "payload_kg": float(self.payload_kg),
             "steps": int(self._steps),
             "since_refresh": int(self._since_refresh),
             "rng": self._rng.bit_generator.state,
@@ -234,7 +235,12 @@ class SimulatedWorld:
     def restore(self, snapshot: dict[str, object]) -> None:
         """Take the state of `snapshot` (from a world of the same robot and knobs)."""
         params = np.asarray(snapshot["params"], dtype=float)
-        if params.shape != self._params.shape or not np.array_equal(params, self._params):
+        same_payload = snapshot.get("payload_kg") == float(self.payload_kg)
+        if (
+            params.shape != self._params.shape
+            or not np.array_equal(params, self._params)
+            or not same_payload
+        ):
             raise WorldConfigurationError(
                 "world snapshot: its parameter table (actuators, supply, payload, friction) "
                 "differs from this world's; build the world with the same robot and knobs"
