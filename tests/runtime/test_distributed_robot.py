@@ -204,7 +204,7 @@ async def _truth(observer: Agent, robot: str = ROBOT) -> dict:
     return state
 
 
-@pytest.mark.timeout(180)
+@pytest.mark.timeout(STARTUP_S + 150)
 async def test_follow_in_real_time_ends_cleanly(robot: Robot, observer: Agent) -> None:
     """What holds at any load: the task ends, in a success over the whole trajectory or a
     failure with its reason, and every joint stays inside its travel. How closely it
@@ -213,7 +213,7 @@ async def test_follow_in_real_time_ends_cleanly(robot: Robot, observer: Agent) -
     a loaded run may still hit a stop, so impacts are not asserted here."""
     follow = _follow(robot)
     try:
-        out, err = await asyncio.to_thread(follow.communicate, timeout=150)
+        out, err = await asyncio.to_thread(follow.communicate, timeout=STARTUP_S + 120)
     finally:
         if follow.poll() is None:
             follow.kill()
@@ -230,14 +230,14 @@ async def test_follow_in_real_time_ends_cleanly(robot: Robot, observer: Agent) -
         assert low <= module["position"] <= high, module
 
 
-@pytest.mark.timeout(120)
+@pytest.mark.timeout(STARTUP_S + 120)
 async def test_a_module_killed_mid_motion_fails_the_task_and_the_others_hold(
     robot: Robot, observer: Agent
 ) -> None:
     robot.leader.drain()
     follow = _follow(robot)
     try:
-        robot.leader.wait_for("moving", 30)
+        robot.leader.wait_for("moving", STARTUP_S)  # the client starts slowly when loaded
         await asyncio.sleep(4.0)  # in the middle of the trajectory
         robot.modules["x"].kill()
         at_loss = await _truth(observer)
@@ -265,11 +265,11 @@ async def test_a_module_killed_mid_motion_fails_the_task_and_the_others_hold(
     assert dead["watchdog_tripped"], "the dead module's valve was not centred"
 
 
-@pytest.mark.timeout(120)
+@pytest.mark.timeout(STARTUP_S + 90)
 def test_the_robot_is_restored_when_the_module_comes_back(robot: Robot) -> None:
     robot.leader.drain()
     robot.modules["x"] = _start_module(robot.group, "x", robot.endpoint)
-    robot.modules["x"].wait_for("ready", 60)
+    robot.modules["x"].wait_for("ready", STARTUP_S)
     line = robot.leader.wait_for("chain z → x → y", 60)
     assert "configured as cartesian" in line
 
@@ -282,7 +282,7 @@ async def _loop_ticks(observer: Agent, module_id: str) -> int:
     return int(status["loop"]["ticks"])
 
 
-@pytest.mark.timeout(150)
+@pytest.mark.timeout(STARTUP_S + 120)
 async def test_a_restarted_world_is_rejoined_and_its_absence_is_named(
     robot: Robot, observer: Agent
 ) -> None:
@@ -295,7 +295,7 @@ async def test_a_restarted_world_is_rejoined_and_its_absence_is_named(
     for module_id in MODULES:  # a sensor gap holds the loops; it does not end them
         assert await _loop_ticks(observer, module_id) > ticks[module_id]
     robot.world = _start_world(robot.group, robot.endpoint)
-    await asyncio.to_thread(robot.world.wait_for, "ready", 60)
+    await asyncio.to_thread(robot.world.wait_for, "ready", STARTUP_S)
     line = await asyncio.to_thread(robot.leader.wait_for, f"robot {ROBOT}: ready", 60)
     assert all(p.popen.poll() is None for p in robot.modules.values()), "a module restarted"
     ticks = {m: await _loop_ticks(observer, m) for m in MODULES}
@@ -307,7 +307,7 @@ async def test_a_restarted_world_is_rejoined_and_its_absence_is_named(
         assert module["valve_commands"] > 0, module  # the new world hears every module
 
 
-@pytest.mark.timeout(180)
+@pytest.mark.timeout(STARTUP_S + 150)
 async def test_a_client_gives_up_on_a_gone_leader_and_a_restarted_leader_is_rejoined(
     robot: Robot, observer: Agent
 ) -> None:
@@ -317,7 +317,7 @@ async def test_a_client_gives_up_on_a_gone_leader_and_a_restarted_leader_is_rejo
         await wait_until_ready(observer, ROBOT, 60)
     assert time.monotonic() - begun < LEADER_TIMEOUT_S + 5  # not the 60 s it may wait
     robot.leader = _start_leader(robot.group, robot.endpoint)
-    await asyncio.to_thread(robot.leader.wait_for, "configured as cartesian", 90)
+    await asyncio.to_thread(robot.leader.wait_for, "configured as cartesian", STARTUP_S)
     assert all(p.popen.poll() is None for p in robot.modules.values()), "a module restarted"
     status = await wait_until_ready(observer, ROBOT, 30)
     assert [m["id"] for m in status["modules"]] == sorted(MODULES)
