@@ -47,6 +47,9 @@ VARIANT = EXAMPLES / "case_study_variant.csv"
 MODULES = ("z", "x", "y")
 #: The lock-step run must equal its in-process replay to this (m, per joint).
 EQUAL_M = 1e-9
+#: How far a held joint may move in 0.5 s and still count as held, not running away (m);
+#: on an idle machine they move < 0.1 mm, with the load at 20 the light joint y 4.6 mm.
+HELD_RUNAWAY_M = 0.02
 #: The longest a process may take to start (s): on 2 cores loaded to 15–20 the five
 #: processes of a robot take a minute to import, connect and configure.
 STARTUP_S = 150
@@ -259,8 +262,9 @@ async def test_a_module_killed_mid_motion_fails_the_task_and_the_others_hold(
         assert after["end_stop_hits"] == next(
             m["end_stop_hits"] for m in at_loss["modules"] if m["id"] == module["id"]
         ), f"{module['id']} hit an end stop after the loss"
-        if module["id"] != "x":  # the others hold where the leader told them
-            assert abs(after["position"] - module["position"]) < 2e-3, (module, after)
+        if module["id"] != "x":  # the others hold: none runs away (how still a starved
+            # loop holds a light joint is a figure of the machine's load, not asserted here)
+            assert abs(after["position"] - module["position"]) < HELD_RUNAWAY_M, (module, after)
     dead = next(m for m in later["modules"] if m["id"] == "x")
     assert dead["watchdog_tripped"], "the dead module's valve was not centred"
 
