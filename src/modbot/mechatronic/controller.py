@@ -208,19 +208,11 @@ class ModuleController(Agent):
         command = command.next(**self._own_move(position, self.zero_position, now=self.loop_time()))
         self._event_thread = threading.get_ident()
         period = self.runner.period_s
-        actuator = module_type.actuator
-        travel = Travel(
-            low=self.low,
-            high=self.high,
-            cushioning_length=actuator.cushioning_length,
-            resolution=actuator.sensors.position_resolution,
-            valve_centre_v=actuator.valve.command_centre_v,
-            joint=module_type.joint,
-        )
+        travel = Travel.of(module_type, self.low, self.high)
         self.loop = ModuleLoop(
             resource.hardware,
             command,
-            Supervisor(actuator.supervision, travel, period),
+            Supervisor(module_type.actuator.supervision, travel, period),
             robot=self.robot,
             module_id=self.module_id,
             period_s=period,

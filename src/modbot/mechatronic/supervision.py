@@ -34,6 +34,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from modbot.model.actuator import SupervisionSpec
+from modbot.model.catalogue import ModuleType
 
 StopCategory = Literal["centre", "hold"]
 SupervisionState = Literal["ok", "faulted"]
@@ -76,6 +77,19 @@ class Travel:
     resolution: float
     valve_centre_v: float
     joint: Literal["P", "R"]
+
+    @classmethod
+    def of(cls, module_type: ModuleType, low: float, high: float) -> Travel:
+        """The travel of a module of ``module_type`` between ``low`` and ``high``."""
+        actuator = module_type.actuator
+        return cls(
+            low=low,
+            high=high,
+            cushioning_length=actuator.cushioning_length,
+            resolution=actuator.sensors.position_resolution,
+            valve_centre_v=actuator.valve.command_centre_v,
+            joint=module_type.joint,
+        )
 
     def show(self, value: float) -> str:
         """A length in mm, an angle in rad, for reasons a person reads."""

@@ -29,7 +29,7 @@ import asyncio
 import logging
 import math
 import time
-from collections.abc import Awaitable, Callable, Mapping
+from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -70,7 +70,6 @@ class WorldExecution(TaskExecution):
     ask_world: WorldRequest | None = None
     world_gone: Callable[[], str | None] = lambda: None
     lockstep: Callable[[], bool] = lambda: False
-    latest: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     phases: list[dict[str, JSONValue]] = field(default_factory=list)
 
     async def abort(self, chain: tuple[str, ...], lost: list[str]) -> None:

@@ -23,6 +23,7 @@ import numpy as np
 from modbot.drivers.sim import SimDriver
 from modbot.mechatronic.hardware import GuardedDriver
 from modbot.mechatronic.module_loop import LoopCommand, ModuleLoop, Tracking
+from modbot.mechatronic.supervision import Supervisor, Travel
 from modbot.model import Robot
 from modbot.motion import (
     JointReference,
@@ -100,6 +101,11 @@ def replay_phase(
             ModuleLoop(
                 GuardedDriver(SimDriver(world, j)),
                 command,
+                Supervisor(
+                    module.type.actuator.supervision,
+                    Travel.of(module.type, low, high),
+                    period_s,
+                ),
                 robot=robot.name,
                 module_id=module.id,
                 period_s=period_s,
