@@ -20,6 +20,8 @@ from modbot.agents import (
     native_skill,
 )
 from modbot.agents.auth import PlatformKey
+from modbot.agents.envelope import Opener, Sealer
+from modbot.agents.freshness import ReplayGuard
 from modbot.agents.wire import encode_message
 from modbot.agents.yellow_pages import YellowPages
 from modbot.agents.zenoh_transport import ZenohTransport, zenoh_config
@@ -167,7 +169,8 @@ async def test_a_malformed_message_gets_not_understood_and_a_log_line(
         ).encode()
         key = "modbot/acl/calc@alpha"
         caplog.set_level(logging.WARNING)
-        transport.session.put(key, bad, attachment=transport._signed(key, bad))
+        wire, attachment = Sealer(transport.key).seal(key, bad)
+        transport.session.put(key, wire, attachment=attachment)
         answer = await user.receive(timeout=3)
         assert answer is not None and answer.performative is Performative.NOT_UNDERSTOOD
         assert answer.in_reply_to == "q1" and "performative" in answer.content["reason"]
@@ -319,21 +322,15 @@ async def test_forged_presence_cannot_remove_a_member() -> None:
 
 
 def test_messages_are_signed_over_their_key_and_payload() -> None:
-    transport = ZenohTransport(key=PlatformKey(KEY))
+    sealer = Sealer(PlatformKey(KEY))
+    opener = Opener(PlatformKey(KEY), encrypt=False, guard=ReplayGuard())
     payload = encode_message(AclMessage.create("inform", "a", "b", 1))
-    tag = transport._signed("modbot/acl/b", payload)
-
-    class Attachment:
-        def __init__(self, raw: bytes) -> None:
-            self.raw = raw
-
-        def to_bytes(self) -> bytes:
-            return self.raw
-
-    assert transport._authentic("modbot/acl/b", payload, Attachment(tag))
-    assert not transport._authentic("modbot/acl/c", payload, Attachment(tag))  # re-routed
-    assert not transport._authentic("modbot/acl/b", payload + b" ", Attachment(tag))
-    assert not transport._authentic("modbot/acl/b", payload, None)
+    wire, attachment = sealer.seal("modbot/acl/b", payload)
+    assert opener.open("modbot/acl/c", wire, attachment) is None  # re-routed
+    assert opener.open("modbot/acl/b", wire + b" ", attachment) is None  # altered
+    assert opener.open("modbot/acl/b", wire, None) is None  # unsigned
+    assert opener.forged == 3
+    assert opener.open("modbot/acl/b", wire, attachment) == payload
 
 
 async def test_clients_reach_each_other_through_a_router() -> None:

@@ -54,7 +54,20 @@ class PlatformKey:
 
     def sign(self, data: bytes) -> bytes:
         """The tag to send along with ``data``."""
-        return hmac.new(self._secret, data, hashlib.sha256).digest()
+        return hmac.digest(self._secret, data, "sha256")
+
+    def derive(self, info: bytes, *, salt: bytes) -> bytes:
+        """A 32-byte subkey for one purpose (``info``) and one context (``salt``): HKDF-SHA256.
+
+        Encryption keys are derived, never the platform key itself, so the key that signs
+        is not also the key that encrypts, and each sender session encrypts under its own.
+        """
+        from cryptography.hazmat.primitives import hashes
+        from cryptography.hazmat.primitives.kdf.hkdf import HKDF
+
+        return HKDF(algorithm=hashes.SHA256(), length=32, salt=salt, info=info).derive(
+            self._secret
+        )
 
     def verify(self, data: bytes, tag: bytes | None) -> bool:
         """Whether ``tag`` was made with this key over exactly ``data`` (constant time)."""

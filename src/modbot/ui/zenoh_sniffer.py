@@ -3,8 +3,9 @@
 In one process the platform's `MessageTap` sees every message. Attached over Zenoh, the
 dashboard's platform sees only the messages it sends and receives, so — like JADE's
 sniffer — the dashboard also listens to every agent's inbox key (``<ns>/acl/**``) on the
-transport's session. Only samples signed with the platform key are shown (the transport's
-own check: HMAC over the key expression and the payload); the rest are counted and dropped.
+transport's session. Only samples the transport itself would accept are shown (its own
+`ZenohTransport.open_sample`: size, then tag or decryption, then freshness, with a replay
+memory of the sniffer's own); the rest are counted and dropped.
 """
 
 from __future__ import annotations
@@ -39,16 +40,11 @@ class ZenohSniffer:
             raise RuntimeError("the Zenoh transport is not open")
         self._loop = asyncio.get_running_loop()
         prefix = f"{self.transport.namespace}/acl/"
-        key = self.transport.key
+        opener = self.transport.new_opener()
 
         def on_sample(sample: zenoh.Sample) -> None:
-            expression = str(sample.key_expr)
-            payload = sample.payload.to_bytes()
-            attachment = sample.attachment
-            tag = attachment.to_bytes() if attachment is not None else None
-            if not expression.startswith(prefix) or not key.verify(
-                expression.encode() + b"\0" + payload, tag
-            ):
+            payload = self.transport.open_sample(opener, sample)
+            if payload is None:
                 self.rejected += 1
                 return
             try:
