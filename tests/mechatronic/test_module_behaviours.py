@@ -98,6 +98,10 @@ def test_set_gains_changes_the_running_loop() -> None:
             await user.request(control, "set_gains", {"gains": {"kd": -1.0}})
         with pytest.raises(RequestRefused, match="unknown gain"):
             await user.request(control, "set_gains", {"gains": {"kp": 3.0}})
+        with pytest.raises(RequestRefused, match="'kd' must be a finite number"):
+            await user.request(control, "set_gains", {"gains": {"kd": 10**400}})
+        with pytest.raises(RequestRefused, match="kd: Input should be less than or equal"):
+            await user.request(control, "set_gains", {"gains": {"kd": 1e300}})
         return gains, answer, status, before, after
 
     gains, answer, status, before, after = run_robot(body, cell)

@@ -26,6 +26,8 @@ from modbot.motion import (
     table_5_2_literal,
 )
 from modbot.motion.controllers import JointController
+from modbot.motion.controllers.defaults import default_gains
+from modbot.motion.gains import CONTROLLER_KINDS, GAIN_TYPES
 
 from .linear_plant import LinearPlant
 
@@ -287,6 +289,9 @@ def test_gains_round_trip_and_change_live(model: PneumaticJointModel, kind: str)
         ({"kd": float("nan"), "lam": 20.0, "ka": 20.0}, "'kd' must be a finite number"),
         ({"kd": "80", "lam": 20.0, "ka": 20.0}, "'kd' must be a finite number"),
         ({"kd": True, "lam": 20.0, "ka": 20.0}, "'kd' must be a finite number"),
+        ({"kd": 10**400, "lam": 20.0, "ka": 20.0}, "'kd' must be a finite number"),
+        ({"kd": 1e300, "lam": 20.0, "ka": 20.0}, "kd: Input should be less than or equal to"),
+        ({"kd": 80.0, "lam": 20.0, "ka": 1e9}, "ka: Input should be less than or equal to"),
     ],
 )
 def test_bad_gains_are_refused_naming_the_gain(
@@ -313,3 +318,15 @@ def test_pva_pole_placement_refuses_unstable_or_unpaired_poles(model: PneumaticJ
         PvaGains.from_poles(plant, (complex(1, 0), complex(-1, 0), complex(-2, 0)))
     with pytest.raises(GainsError, match="conjugate pairs"):
         PvaGains.from_poles(plant, (complex(-1, 1), complex(-1, 2), complex(-2, 0)))
+
+
+@pytest.mark.parametrize("kind", CONTROLLER_KINDS)
+def test_every_gain_states_a_finite_range_its_defaults_sit_inside(
+    model: PneumaticJointModel, kind: str
+) -> None:
+    ranges = GAIN_TYPES[kind].ranges()
+    defaults = default_gains(kind, model, 0).as_dict()
+    assert set(ranges) == set(defaults)
+    for name, (low, high) in ranges.items():
+        assert math.isfinite(low) and math.isfinite(high) and low < high, (kind, name)
+        assert low <= defaults[name] <= high, (kind, name, defaults[name])

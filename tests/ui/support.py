@@ -21,6 +21,7 @@ from modbot.ui.agent import DashboardAgent
 from modbot.ui.app import Dashboard, create_app
 from modbot.ui.hub import Hub
 from modbot.ui.live import LiveRobot, start_live_robot
+from modbot.ui.security import AccessPolicy, new_token
 
 T = TypeVar("T")
 
@@ -34,6 +35,7 @@ class RobotThread:
         self.robot: LiveRobot | None = None
         self.agent: DashboardAgent | None = None
         self.app: FastAPI | None = None
+        self.token = new_token()
 
     def start(self) -> RobotThread:
         self.thread.start()
@@ -50,7 +52,10 @@ class RobotThread:
             recogniser=self.robot.recogniser,
         )
         await self.robot.platform.add_agent(self.agent)
-        self.app = create_app(Dashboard(self.agent, self.loop, self.robot.bench))
+        self.app = create_app(
+            Dashboard(self.agent, self.loop, self.robot.bench),
+            AccessPolicy.for_bind("127.0.0.1", self.token),
+        )
 
     def call(self, function: Callable[[], Coroutine[Any, Any, T]], timeout: float = 30) -> T:
         """Run ``function()`` on the robot's loop and wait for its result."""

@@ -48,7 +48,10 @@ def page(url: str) -> Iterator[Page]:
 
 
 def api(url: str, path: str) -> Any:
-    with urllib.request.urlopen(url.rstrip("/") + path, timeout=5) as response:
+    """GET ``path`` with the token the printed ``url`` carries (``?token=...``)."""
+    base, _, token = url.partition("?token=")
+    request = urllib.request.Request(base.rstrip("/") + path, headers={"X-Modbot-Token": token})
+    with urllib.request.urlopen(request, timeout=5) as response:
         return json.load(response)
 
 

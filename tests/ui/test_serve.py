@@ -75,10 +75,14 @@ def endpoint() -> Iterator[str]:
         thread.join(10)
 
 
+TOKEN = "serve-test-token-0123456789"
+
+
 def call(url: str, path: str, body: Any = None) -> tuple[int, Any]:
     data = None if body is None else json.dumps(body).encode()
     request = urllib.request.Request(url.rstrip("/") + path, data=data,
-                                     headers={"Content-Type": "application/json"})
+                                     headers={"Content-Type": "application/json",
+                                              "Authorization": f"token {TOKEN}"})
     try:
         with urllib.request.urlopen(request, timeout=10) as response:
             return response.status, json.load(response)
@@ -88,7 +92,7 @@ def call(url: str, path: str, body: Any = None) -> tuple[int, Any]:
 
 def test_serve_over_zenoh_recognises_checks_and_tunes(endpoint: str) -> None:
     port = free_port()
-    arguments = ["serve", "--connect", endpoint, "--port", str(port)]
+    arguments = ["serve", "--connect", endpoint, "--port", str(port), "--token", TOKEN]
     with modbot_process(arguments, "dashboard of", env={"MODBOT_PLATFORM_KEY": KEY}):
         url = f"http://127.0.0.1:{port}"
         deadline = time.monotonic() + 20

@@ -36,7 +36,9 @@ def robot() -> Iterator[RobotThread]:
 @pytest.fixture
 def client(robot: RobotThread) -> Iterator[TestClient]:
     assert robot.app is not None
-    with TestClient(robot.app) as test_client:
+    with TestClient(
+        robot.app, base_url="http://127.0.0.1:8765", headers={"X-Modbot-Token": robot.token}
+    ) as test_client:
         yield test_client
 
 
@@ -172,15 +174,17 @@ def test_a_gain_change_reaches_the_module(client: TestClient) -> None:
     assert restored.status_code == 200
 
 
-def test_an_invalid_gain_is_refused_with_the_module_reason(client: TestClient) -> None:
+def test_an_invalid_gain_is_refused_naming_it(client: TestClient) -> None:
     module_id = CHAIN[0]
     refused = client.post(f"/api/modules/{module_id}/gains", json={"gains": {"no_such": 1.0}})
-    assert refused.status_code == 409
+    assert refused.status_code == 422  # checked against the running controller's gains
     assert "no_such" in refused.json()["detail"]["reason"]
 
 
-def test_the_websocket_streams_a_snapshot_then_columnar_telemetry(client: TestClient) -> None:
-    with client.websocket_connect("/ws") as socket:
+def test_the_websocket_streams_a_snapshot_then_columnar_telemetry(
+    client: TestClient, robot: RobotThread
+) -> None:
+    with client.websocket_connect(f"ws://127.0.0.1:8765/ws?token={robot.token}") as socket:
         first = socket.receive_json()
         assert first["type"] == "snapshot"
         assert first["snapshot"]["robots"][names.DEFAULT_ROBOT]["state"] == "ready"

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from modbot.cli.report import print_joint_errors
+from modbot.cli.serve import access_options, add_access_arguments
 
 
 def register(subparsers: Any) -> None:
@@ -40,6 +41,7 @@ def register(subparsers: Any) -> None:
                         help="run the robot in real time and serve the web dashboard until stopped")
     parser.add_argument("--host", default="127.0.0.1", help="with --ui: address to bind")
     parser.add_argument("--port", type=int, default=8765, help="with --ui: port to bind")
+    add_access_arguments(parser, prefix="with --ui: ")
     parser.set_defaults(func=run)
 
 
@@ -47,7 +49,8 @@ def run(args: argparse.Namespace) -> int:
     if args.ui:
         from modbot.ui.live import serve_demo
 
-        return serve_demo(args.host, args.port, controller=args.controller)
+        return serve_demo(args.host, args.port, controller=args.controller,
+                          **access_options(args))
     from modbot.mechatronic.demo import DemoOptions, run_demo
 
     options = DemoOptions(

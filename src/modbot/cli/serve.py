@@ -3,7 +3,9 @@
 The dashboard joins the platform's Zenoh network as a platform of its own (same key and
 namespace), with its dashboard agent and a sniffer for the sequence view, and serves the
 page on 127.0.0.1 unless ``--host`` says otherwise. For the in-process case study with the
-dashboard, use ``modbot demo --ui``.
+dashboard, use ``modbot demo --ui``. Both print a URL carrying the dashboard's token
+(``--token``, ``MODBOT_UI_TOKEN``, or a fresh random one); ``--no-token`` is refused off
+loopback.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ def register(subparsers: Any) -> None:
     )
     parser.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
     parser.add_argument("--port", type=int, default=8765, help="port to bind (default 8765)")
+    add_access_arguments(parser)
     add_observer_arguments(parser)
     parser.add_argument("--robot", default=DEFAULT_ROBOT, help="robot to show (default robot1)")
     parser.add_argument(
@@ -35,6 +38,39 @@ def register(subparsers: Any) -> None:
         "--effector", default="suction-flat", help="catalogue type of the effector, as the leader's"
     )
     parser.set_defaults(func=run)
+
+
+def add_access_arguments(parser: argparse.ArgumentParser, prefix: str = "") -> None:
+    """``--token``, ``--no-token`` and ``--allow-host`` of a command serving the dashboard."""
+    parser.add_argument(
+        "--token",
+        default=None,
+        help=f"{prefix}the token every API call must carry (default: $MODBOT_UI_TOKEN, "
+        "else a fresh random one, printed in the URL)",
+    )
+    parser.add_argument(
+        "--no-token",
+        action="store_true",
+        help=f"{prefix}serve without a token (refused unless --host is a loopback address)",
+    )
+    parser.add_argument(
+        "--allow-host",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help=f"{prefix}another name browsers reach the dashboard by (repeatable)",
+    )
+
+
+def access_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The `DashboardServer` keyword arguments for the access arguments."""
+    from modbot.ui.security import TOKEN_ENV_VAR
+
+    return {
+        "token": args.token or os.environ.get(TOKEN_ENV_VAR) or None,
+        "require_token": not args.no_token,
+        "allow_hosts": tuple(args.allow_host),
+    }
 
 
 def run(args: argparse.Namespace) -> int:
@@ -62,6 +98,7 @@ async def _serve(args: argparse.Namespace, key: Any) -> None:
         host=args.host,
         port=args.port,
         agent_name=f"dashboard.{robot}@{platform.name}",
+        **access_options(args),
     )
     sniffer = ZenohSniffer(transport, server.agent)
     try:

@@ -7,6 +7,11 @@ leader claims the requests for its task skills with a behaviour and answers them
 ``agree``, then ``inform`` {action, result} or ``failure`` {action, reason, **details}
 (`TaskFailed.details`). Callers that only read ``reason`` (the generic `Agent.request`)
 still get the one-line message; `request_task` returns the details too.
+
+A task's size is bounded before its handler sees it (`task_size_problem`): at most
+`MAX_TASK_POINTS` key points and `MAX_TASK_BYTES` of arguments. Planning, inverse
+kinematics and the modules' trajectories all grow with the points; without a bound one
+signed 100,000-point request kept the leader busy long enough for modules' leases to expire.
 """
 
 from __future__ import annotations
@@ -16,6 +21,8 @@ import logging
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 from typing import Any
+
+import pydantic_core
 
 from modbot.agents import (
     AclMessage,
@@ -32,6 +39,25 @@ from modbot.errors import ModbotError
 from modbot.mechatronic.errors import TaskFailed
 
 _log = logging.getLogger(__name__)
+
+#: The most key points one task may have (the case study has 10).
+MAX_TASK_POINTS = 1000
+#: The largest a task's arguments may be, as JSON bytes.
+MAX_TASK_BYTES = 256 * 1024
+
+
+def task_size_problem(action: str, args: dict[str, Any]) -> str | None:
+    """Why a task is too big to be parsed (naming the limit), or ``None``."""
+    points = args.get("points")
+    if isinstance(points, list) and len(points) > MAX_TASK_POINTS:
+        return (
+            f"task {action}: {len(points)} key points, the limit is {MAX_TASK_POINTS} "
+            "(split the path into several tasks)"
+        )
+    size = len(pydantic_core.to_json(args))
+    if size > MAX_TASK_BYTES:
+        return f"task {action}: arguments of {size} bytes, the limit is {MAX_TASK_BYTES} bytes"
+    return None
 
 TaskHandler = Callable[..., Awaitable[JSONValue]]
 
@@ -74,7 +100,7 @@ class TaskResponder(CyclicBehaviour):
             return
         action, args = parsed
         handler = self.handlers[action]
-        reason = self.busy(action)
+        reason = task_size_problem(action, args) or self.busy(action)
         if reason is not None:
             agent.reply(message, Performative.REFUSE, {"action": action, "reason": reason})
             return

@@ -4,6 +4,12 @@ A `set_gains` skill changes a running module's gains from a message, so gains tr
 dicts: `as_dict()` gives one, `parse_gains(kind, mapping)` reads one back and rejects unknown
 names, missing names and values that are not finite or outside their range, naming the gain.
 Units are SI with the valve command in volts (offset from the valve's centre).
+
+Every gain has a stated range (`Gains.ranges`), both ends finite: a gain arrives from a
+web page or over the network, and ``kd = 1e300`` is a number but no gain. The upper ends
+are about a hundred times the largest default gain any shipped example derives (see
+`modbot.motion.controllers.defaults`), rounded to a power of ten, so any sensible tuning
+fits and the nonsense that overflows a valve command does not.
 """
 
 from __future__ import annotations
@@ -32,6 +38,18 @@ class Gains(BaseModel):
     def as_dict(self) -> dict[str, float]:
         return {name: float(value) for name, value in self.model_dump().items()}
 
+    @classmethod
+    def ranges(cls) -> dict[str, tuple[float, float]]:
+        """Each gain's accepted range (low, high), as the controller states it."""
+        ranges = {}
+        for name, info in cls.model_fields.items():
+            low, high = -math.inf, math.inf
+            for bound in info.metadata:
+                low = float(getattr(bound, "ge", getattr(bound, "gt", low)))
+                high = float(getattr(bound, "le", getattr(bound, "lt", high)))
+            ranges[name] = (low, high)
+        return ranges
+
 
 class PidGains(Gains):
     """u = kp·e + ki·∫e + kd·ė_f, e = qd − q; ė_f filtered with time constant `derivative_filter_s`.
@@ -41,11 +59,11 @@ class PidGains(Gains):
     """
 
     kind: ClassVar[ControllerKind] = "pid"
-    kp: float = Field(ge=0, description="V/m")
-    ki: float = Field(ge=0, description="V/(m·s)")
-    kd: float = Field(ge=0, description="V·s/m")
-    derivative_filter_s: float = Field(gt=0, description="s")
-    integral_limit_v: float = Field(ge=0, description="V")
+    kp: float = Field(ge=0, le=1e5, description="V/m")
+    ki: float = Field(ge=0, le=1e6, description="V/(m·s)")
+    kd: float = Field(ge=0, le=1e4, description="V·s/m")
+    derivative_filter_s: float = Field(gt=0, le=1.0, description="s")
+    integral_limit_v: float = Field(ge=0, le=10.0, description="V (the valve's whole span)")
 
 
 class PvaGains(Gains):
@@ -56,9 +74,9 @@ class PvaGains(Gains):
     """
 
     kind: ClassVar[ControllerKind] = "pva"
-    kp: float = Field(gt=0, description="V/m")
-    kv: float = Field(description="V·s/m")
-    ka: float = Field(description="V·s²/m")
+    kp: float = Field(gt=0, le=1e6, description="V/m")
+    kv: float = Field(ge=-1e4, le=1e4, description="V·s/m")
+    ka: float = Field(ge=-1e3, le=1e3, description="V·s²/m")
 
     @classmethod
     def from_poles(
@@ -87,11 +105,11 @@ class SlidingModeGains(Gains):
     """S = c3·ë + c2·ė + c1·e (e = q − qd); reach S = 0 at rate η, sat(S/φ) inside the layer φ."""
 
     kind: ClassVar[ControllerKind] = "smc"
-    c1: float = Field(gt=0, description="1/s²")
-    c2: float = Field(gt=0, description="1/s")
-    c3: float = Field(gt=0, description="dimensionless")
-    eta: float = Field(gt=0, description="m/s³")
-    phi: float = Field(gt=0, description="m/s²")
+    c1: float = Field(gt=0, le=1e8, description="1/s²")
+    c2: float = Field(gt=0, le=1e5, description="1/s")
+    c3: float = Field(gt=0, le=1e3, description="dimensionless")
+    eta: float = Field(gt=0, le=1e6, description="m/s³")
+    phi: float = Field(gt=0, le=1e4, description="m/s²")
 
 
 class ComputedTorqueGains(Gains):
@@ -107,14 +125,18 @@ class ComputedTorqueGains(Gains):
     """
 
     kind: ClassVar[ControllerKind] = "ct"
-    kd: float = Field(gt=0, description="N·s/m")
-    lam: float = Field(gt=0, description="1/s")
-    ka: float = Field(gt=0, description="1/s")
+    kd: float = Field(gt=0, le=1e6, description="N·s/m")
+    lam: float = Field(gt=0, le=1e4, description="1/s")
+    ka: float = Field(gt=0, le=1e5, description="1/s")
     friction_compensation: float = Field(default=1.0, ge=0, le=2)
-    friction_smoothing: float = Field(default=0.002, gt=0, description="m/s")
-    adapt_load: float = Field(default=0.0, ge=0, description="N/m: Γ of a constant force")
-    adapt_friction: float = Field(default=0.0, ge=0, description="N/m: Γ of the friction level")
-    adapt_inertia: float = Field(default=0.0, ge=0, description="kg·s/m²: Γ of the inertia")
+    friction_smoothing: float = Field(default=0.002, gt=0, le=10.0, description="m/s")
+    adapt_load: float = Field(default=0.0, ge=0, le=1e8, description="N/m: Γ of a constant force")
+    adapt_friction: float = Field(
+        default=0.0, ge=0, le=1e8, description="N/m: Γ of the friction level"
+    )
+    adapt_inertia: float = Field(
+        default=0.0, ge=0, le=1e8, description="kg·s/m²: Γ of the inertia"
+    )
 
 
 GAIN_TYPES: dict[ControllerKind, type[Gains]] = {
@@ -137,12 +159,9 @@ def parse_gains(kind: str, data: Mapping[str, Any]) -> Gains:
     if unknown:
         raise GainsError(f"{kind} gains: unknown gain(s) {unknown}, expected {sorted(known)}")
     for name, value in data.items():
-        if (
-            isinstance(value, bool)
-            or not isinstance(value, int | float)
-            or not math.isfinite(value)
-        ):
-            raise GainsError(f"{kind} gain {name!r} must be a finite number, got {value!r}")
+        if not _finite_number(value):
+            shown = repr(value) if len(repr(value)) <= 40 else repr(value)[:39] + "…"
+            raise GainsError(f"{kind} gain {name!r} must be a finite number, got {shown}")
     try:
         return model.model_validate(dict(data))
     except ValidationError as error:
@@ -150,6 +169,16 @@ def parse_gains(kind: str, data: Mapping[str, Any]) -> Gains:
             f"{'.'.join(str(p) for p in e['loc']) or 'gains'}: {e['msg']}" for e in error.errors()
         )
         raise GainsError(f"{kind} gains: {problems}") from None
+
+
+def _finite_number(value: Any) -> bool:
+    """A real number that a float holds finitely (a 400-digit integer does not)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return False
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:
+        return False
 
 
 def updated_gains(gains: Gains, changes: Mapping[str, Any]) -> Gains:

@@ -10,6 +10,13 @@ key-point row against the workspace); ``POST /api/task/run`` (checked again, sen
 leader only when every row is inside); ``POST /api/task/stop``, ``/api/task/home``;
 ``GET /api/modules/{id}/control``; ``POST /api/modules/{id}/gains``,
 ``/api/modules/{id}/controller``; ``GET /api/messages``; ``WS /ws``.
+
+Who may call them is decided before any route runs (`modbot.ui.security.Guard`: Host,
+Origin, token, content type). What they are sent is checked here, field by field, so that
+every bad request is a 4xx naming the field — never a 500: bodies are strict JSON (no NaN
+or Infinity, at most `MAX_JSON_DEPTH` levels), module ids are names, gains are finite
+numbers inside the ranges their controller states (`modbot.motion.gains`), controller
+kinds are known ones.
 """
 
 from __future__ import annotations
@@ -21,19 +28,27 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Protocol, TypeVar
 
-from fastapi import FastAPI, HTTPException, Request, WebSocket, WebSocketDisconnect
+from fastapi import FastAPI, HTTPException, Query, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
 from modbot.agents import ProtocolError
 from modbot.errors import ModbotError
+from modbot.mechatronic.errors import InvalidName
+from modbot.mechatronic.names import check_name
+from modbot.motion.gains import CONTROLLER_KINDS, GAIN_TYPES, parse_gains, updated_gains
 from modbot.ui.agent import DashboardAgent
 from modbot.ui.hub import Client
+from modbot.ui.security import AccessPolicy, Guard
 from modbot.ui.task import check_task, parse_rows, task_request
 
 T = TypeVar("T")
 
 STATIC_DIR = Path(str(resources.files("modbot.ui") / "static"))
+#: How deeply a request body may nest (a key-point table needs 3 levels).
+MAX_JSON_DEPTH = 16
+#: The longest module id accepted (ids are short names such as ``z`` or ``M1``).
+MAX_MODULE_ID = 64
 
 
 class Bench(Protocol):
@@ -84,19 +99,78 @@ def _refusal(error: Exception, status: int = 409) -> HTTPException:
     return HTTPException(status_code=status, detail={"reason": str(reason), "message": str(error)})
 
 
-async def _json_body(request: Request) -> dict[str, Any]:
+def _bad(reason: str, status: int = 400) -> HTTPException:
+    return HTTPException(status, detail={"reason": reason})
+
+
+def _no_constants(name: str) -> Any:
+    raise ValueError(f"{name} is not a JSON number")
+
+
+def parse_json(data: bytes | str, what: str = "request body") -> Any:
+    """Strict JSON: no NaN/Infinity, bounded nesting; raises HTTP 400 naming the problem."""
     try:
-        body = await request.json()
-    except (json.JSONDecodeError, UnicodeDecodeError) as error:
-        raise HTTPException(400, detail={"reason": f"request body is not JSON: {error}"}) from None
+        value = json.loads(data, parse_constant=_no_constants)
+    except RecursionError:
+        raise _bad(f"{what}: nested deeper than {MAX_JSON_DEPTH} levels") from None
+    except (ValueError, UnicodeDecodeError) as error:  # JSONDecodeError is a ValueError
+        raise _bad(f"{what} is not JSON: {str(error)[:120]}") from None
+    if _depth(value) > MAX_JSON_DEPTH:
+        raise _bad(f"{what}: nested deeper than {MAX_JSON_DEPTH} levels")
+    return value
+
+
+def _depth(value: Any) -> int:
+    """Nesting depth of parsed JSON, iteratively (no recursion to exhaust)."""
+    deepest, stack = 0, [(value, 1)]
+    while stack:
+        item, level = stack.pop()
+        if isinstance(item, dict | list):
+            deepest = max(deepest, level)
+            if level <= MAX_JSON_DEPTH:
+                stack.extend((child, level + 1) for child in
+                             (item.values() if isinstance(item, dict) else item))
+    return deepest
+
+
+async def _json_body(request: Request) -> dict[str, Any]:
+    body = parse_json(await request.body())
     if not isinstance(body, dict):
-        raise HTTPException(400, detail={"reason": "request body must be a JSON object"})
+        raise _bad("request body must be a JSON object")
     return body
 
 
-def create_app(dashboard: Dashboard) -> FastAPI:
-    """The FastAPI application serving ``dashboard``."""
+def _module_id(value: str) -> str:
+    """The path's module id if it is a name, else HTTP 400 naming it."""
+    if len(value) > MAX_MODULE_ID:
+        raise _bad(f"module_id: {len(value)} characters, the limit is {MAX_MODULE_ID}")
+    try:
+        return check_name(value, "module_id")
+    except InvalidName as error:
+        raise _bad(str(error)) from None
+
+
+def _controller_kind(value: Any) -> str:
+    if not isinstance(value, str) or value not in CONTROLLER_KINDS:
+        shown = repr(value) if len(repr(value)) <= 40 else repr(value)[:39] + "…"
+        raise _bad(f"kind: {shown} is not a controller, expected one of "
+                   f"{', '.join(CONTROLLER_KINDS)}")
+    return value
+
+
+def _gains_object(body: dict[str, Any], required: bool) -> dict[str, Any] | None:
+    gains = body.get("gains")
+    if gains is None and not required:
+        return None
+    if not isinstance(gains, dict) or not gains:
+        raise _bad("gains: must be a non-empty object of name → number")
+    return gains
+
+
+def create_app(dashboard: Dashboard, policy: AccessPolicy) -> FastAPI:
+    """The FastAPI application serving ``dashboard``, behind ``policy``'s checks."""
     app = FastAPI(title="modbot dashboard", docs_url="/api/docs", redoc_url=None)
+    app.add_middleware(Guard, policy=policy)
     app.state.dashboard = dashboard
     agent = dashboard.agent
     app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
@@ -111,6 +185,7 @@ def create_app(dashboard: Dashboard) -> FastAPI:
 
     @app.post("/api/bench/{module_id}/{action}")
     async def bench(module_id: str, action: str) -> dict[str, Any]:
+        module_id = _module_id(module_id)
         cell = dashboard.bench
         if cell is None:
             raise HTTPException(404, detail={"reason": "no simulated cell: pull real modules "
@@ -165,18 +240,32 @@ def create_app(dashboard: Dashboard) -> FastAPI:
 
     @app.get("/api/modules/{module_id}/control")
     async def control_status(module_id: str) -> dict[str, Any]:
+        module_id = _module_id(module_id)
         try:
             result = await dashboard.call(lambda: agent.ask_module(module_id, "status"))
         except ProtocolError as error:
             raise _refusal(error, 502) from None
-        return {"module_id": module_id, "status": result}
+        kind = result.get("controller") if isinstance(result, dict) else None
+        ranges = GAIN_TYPES[kind].ranges() if kind in GAIN_TYPES else {}
+        return {"module_id": module_id, "status": result, "gain_ranges": ranges}
 
     @app.post("/api/modules/{module_id}/gains")
     async def set_gains(module_id: str, request: Request) -> dict[str, Any]:
+        module_id = _module_id(module_id)
         body = await _json_body(request)
-        gains = body.get("gains")
-        if not isinstance(gains, dict) or not gains:
-            raise HTTPException(400, detail={"reason": "'gains' must be an object name → number"})
+        gains = _gains_object(body, required=True)
+        assert gains is not None
+        try:  # checked here against the running controller's ranges, again by the module
+            status = await dashboard.call(lambda: agent.ask_module(module_id, "status"))
+        except ProtocolError as error:
+            raise _refusal(error, 502) from None
+        running = status.get("gains") if isinstance(status, dict) else None
+        if not isinstance(status, dict) or not isinstance(running, dict):
+            raise _bad(f"module {module_id}: its status names no controller gains", 502)
+        try:
+            updated_gains(parse_gains(str(status.get("controller")), running), gains)
+        except ModbotError as error:
+            raise _bad(f"gains: {error}", 422) from None
         try:
             result = await dashboard.call(
                 lambda: agent.ask_module(module_id, "set_gains", {"gains": gains})
@@ -187,10 +276,16 @@ def create_app(dashboard: Dashboard) -> FastAPI:
 
     @app.post("/api/modules/{module_id}/controller")
     async def set_controller(module_id: str, request: Request) -> dict[str, Any]:
+        module_id = _module_id(module_id)
         body = await _json_body(request)
-        args: dict[str, Any] = {"kind": body.get("kind")}
-        if isinstance(body.get("gains"), dict):
-            args["gains"] = body["gains"]
+        args: dict[str, Any] = {"kind": _controller_kind(body.get("kind"))}
+        gains = _gains_object(body, required=False)
+        if gains is not None:
+            try:
+                parse_gains(args["kind"], gains)
+            except ModbotError as error:
+                raise _bad(f"gains: {error}", 422) from None
+            args["gains"] = gains
         try:
             result = await dashboard.call(
                 lambda: agent.ask_module(module_id, "set_controller", args)
@@ -201,7 +296,9 @@ def create_app(dashboard: Dashboard) -> FastAPI:
 
     @app.get("/api/messages")
     async def messages(
-        protocol: str | None = None, agent_name: str | None = None, limit: int = 500
+        protocol: str | None = Query(None, max_length=200),
+        agent_name: str | None = Query(None, max_length=200),
+        limit: int = Query(500, ge=1, le=100_000),
     ) -> dict[str, Any]:
         records = await dashboard.run_sync(
             lambda: agent.messages.select(protocol or None, agent_name or None, limit)
@@ -221,10 +318,14 @@ def create_app(dashboard: Dashboard) -> FastAPI:
         sender = asyncio.create_task(_send_frames(socket, client))
         try:
             while True:
-                command = await socket.receive_json()
+                text = await socket.receive_text()
+                try:
+                    command = parse_json(text, "WebSocket command")
+                except HTTPException:
+                    continue  # a bad command is ignored; the stream goes on
                 if isinstance(command, dict) and command.get("type") == "pneumatics":
                     client.pneumatics = bool(command.get("on"))
-        except (WebSocketDisconnect, RuntimeError, json.JSONDecodeError):
+        except (WebSocketDisconnect, RuntimeError, KeyError):
             pass
         finally:
             await dashboard.run_sync(lambda: agent.hub.remove(client))

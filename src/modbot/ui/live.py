@@ -14,6 +14,7 @@ import asyncio
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from modbot.agents import (
     Clock,
@@ -127,11 +128,18 @@ async def run_live_demo(
     controller: str = "ct",
     on_ready: Callable[[str], None] | None = None,
     stop: asyncio.Event | None = None,
+    **access: Any,
 ) -> None:
-    """Run the robot in real time and serve the dashboard until ``stop`` is set (or Ctrl-C)."""
+    """Run the robot in real time and serve the dashboard until ``stop`` is set (or Ctrl-C).
+
+    ``access`` are `DashboardServer`'s token and host options; checked before the robot
+    starts, so a refused ``--host`` costs nothing.
+    """
+    server_options = {"host": host, "port": port, **access}
+    DashboardServer.check_access(**server_options)
     robot = await start_live_robot(WallClock(), assembly=assembly, controller=controller)
     server = DashboardServer(
-        robot.platform, recogniser=robot.recogniser, host=host, port=port, bench=robot.bench
+        robot.platform, recogniser=robot.recogniser, bench=robot.bench, **server_options
     )
     try:
         url = await server.start()
@@ -148,12 +156,16 @@ async def run_live_demo(
         await robot.stop()
 
 
-def serve_demo(host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, controller: str = "ct") -> int:
+def serve_demo(
+    host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, controller: str = "ct", **access: Any
+) -> int:
     """`modbot demo --ui`: print the dashboard's URL, serve until Ctrl-C; exit status 0."""
 
     def announce(url: str) -> None:
         print(f"modbot demo: the case study runs in real time; dashboard on {url} "
               "(Ctrl-C stops)", flush=True)
 
-    asyncio.run(run_live_demo(host=host, port=port, controller=controller, on_ready=announce))
+    asyncio.run(
+        run_live_demo(host=host, port=port, controller=controller, on_ready=announce, **access)
+    )
     return 0

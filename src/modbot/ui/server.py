@@ -3,6 +3,9 @@
 Running the web server on the platform's own event loop keeps the agent, the hub and the
 HTTP handlers on one thread (no locks, no hand-offs). The server binds 127.0.0.1 unless
 told otherwise: the dashboard can run the robot, so exposing it is the user's decision.
+Every API call and the WebSocket need the server's token (`modbot.ui.security`): a fresh
+random one unless given, carried by the URL `start` returns; a server without a token
+(``require_token=False``) only starts on a loopback address.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from modbot.ui.agent import DashboardAgent
 from modbot.ui.app import Bench, Dashboard, create_app
 from modbot.ui.hub import Hub
 from modbot.ui.model import RobotRecogniser
+from modbot.ui.security import AccessPolicy, new_token
 
 logger = logging.getLogger(__name__)
 
@@ -36,8 +40,11 @@ class ServeError(ModbotError):
 class DashboardServer:
     """The dashboard agent on ``platform`` plus its web server.
 
-    ``await start()`` returns the URL once the port is bound; ``await stop()`` shuts both
-    down. ``port=0`` picks a free port (see ``url`` / ``port`` after `start`).
+    ``await start()`` returns the URL (carrying the token) once the port is bound;
+    ``await stop()`` shuts both down. ``port=0`` picks a free port (see ``url`` / ``port``
+    after `start`). ``token`` defaults to a fresh random one; ``require_token=False`` serves
+    without (loopback only). ``allow_hosts`` / ``allow_origins`` add names and origins a
+    browser may reach the dashboard by (e.g. behind a reverse proxy).
     """
 
     def __init__(
@@ -52,11 +59,19 @@ class DashboardServer:
         agent_name: str | None = None,
         max_rate_hz: float = 50.0,
         bench: Bench | None = None,
+        token: str | None = None,
+        require_token: bool = True,
+        allow_hosts: tuple[str, ...] = (),
+        allow_origins: tuple[str, ...] = (),
     ) -> None:
         self.platform = platform
         self.bench = bench
         self.host = host
         self.port = port
+        self.token = (token or new_token()) if require_token else None
+        self.policy = AccessPolicy.for_bind(
+            host, self.token, allow_hosts=allow_hosts, allow_origins=allow_origins
+        )
         self.hub = Hub(max_rate_hz=max_rate_hz)
         self.agent = DashboardAgent(
             agent_name or f"dashboard.{robot}",
@@ -68,10 +83,30 @@ class DashboardServer:
         self._server: uvicorn.Server | None = None
         self._task: asyncio.Task[None] | None = None
 
+    @staticmethod
+    def check_access(
+        *,
+        host: str = DEFAULT_HOST,
+        port: int = DEFAULT_PORT,
+        token: str | None = None,
+        require_token: bool = True,
+        allow_hosts: tuple[str, ...] = (),
+        allow_origins: tuple[str, ...] = (),
+    ) -> None:
+        """Raise `AccessError` now for options the constructor would refuse (no platform yet)."""
+        AccessPolicy.for_bind(
+            host,
+            (token or new_token()) if require_token else None,
+            allow_hosts=allow_hosts,
+            allow_origins=allow_origins,
+        )
+
     @property
     def url(self) -> str:
+        """The page's address, with ``?token=`` when a token is required (what to open)."""
         host = f"[{self.host}]" if ":" in self.host else self.host
-        return f"http://{host}:{self.port}/"
+        query = f"?token={self.token}" if self.token is not None else ""
+        return f"http://{host}:{self.port}/{query}"
 
     async def start(self) -> str:
         """Add the agent and bind the web server; returns the dashboard's URL."""
@@ -85,7 +120,9 @@ class DashboardServer:
             ) from None
         self.port = int(listener.getsockname()[1])
         await self.platform.add_agent(self.agent)
-        app = create_app(Dashboard(self.agent, asyncio.get_running_loop(), self.bench))
+        app = create_app(
+            Dashboard(self.agent, asyncio.get_running_loop(), self.bench), self.policy
+        )
         config = uvicorn.Config(
             app, log_level="warning", lifespan="off", ws="websockets-sansio", access_log=False
         )
@@ -97,9 +134,11 @@ class DashboardServer:
         while not server.started:
             if self._task.done() or loop.time() > deadline:
                 await self.stop()
-                raise ServeError(f"dashboard: the web server did not start on {self.url}")
+                raise ServeError(
+                    f"dashboard: the web server did not start on {self.host}:{self.port}"
+                )
             await asyncio.sleep(0.01)
-        logger.info("dashboard serving on %s", self.url)
+        logger.info("dashboard serving on %s:%d", self.host, self.port)
         return self.url
 
     async def wait(self) -> None:

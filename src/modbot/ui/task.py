@@ -14,7 +14,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from modbot.errors import ModbotError
+from modbot.mechatronic.tasks import MAX_TASK_POINTS
 from modbot.model import Robot
+from modbot.motion.gains import CONTROLLER_KINDS
 
 SPLINES = ("natural", "clamped")
 
@@ -65,21 +67,36 @@ class TaskCheck:
 
 
 def _number(value: Any, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise TaskError(f"{where}: expected a finite number, got {value!r}")
-    return float(value)
+    if not isinstance(value, bool) and isinstance(value, int | float):
+        try:
+            number = float(value)  # a 400-digit integer overflows here, not later
+        except OverflowError:
+            number = math.inf
+        if math.isfinite(number):
+            return number
+    raise TaskError(f"{where}: expected a finite number, got {_shown(value)}")
+
+
+def _shown(value: Any, limit: int = 60) -> str:
+    """``repr(value)`` cut to ``limit`` characters, so an error line stays one short line."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 1] + "…"
 
 
 def parse_rows(points: Any, times: Any) -> tuple[list[tuple[float, float, float]], list[float]]:
     """Key points (rows of x, y, z in m) and knot times (s) from JSON; raises `TaskError`."""
     if not isinstance(points, list) or not isinstance(times, list):
         raise TaskError("task: 'points' and 'times' must be lists")
+    if len(points) > MAX_TASK_POINTS:
+        raise TaskError(f"task: {len(points)} key points, the limit is {MAX_TASK_POINTS}")
     if len(points) != len(times):
         raise TaskError(f"task: {len(points)} key points but {len(times)} times")
     rows = []
     for index, point in enumerate(points):
         if not isinstance(point, list) or len(point) != 3:
-            raise TaskError(f"key point {index}: expected [x, y, z] in metres, got {point!r}")
+            raise TaskError(
+                f"key point {index}: expected [x, y, z] in metres, got {_shown(point)}"
+            )
         x, y, z = (
             _number(c, f"key point {index} {axis}") for c, axis in zip(point, "xyz", strict=True)
         )
@@ -133,7 +150,14 @@ def task_request(
 ) -> dict[str, Any]:
     """The content of the leader's ``follow`` request for a checked table."""
     if spline not in SPLINES:
-        raise TaskError(f"trajectory type {spline!r}: expected one of {', '.join(SPLINES)}")
+        raise TaskError(
+            f"spline: trajectory type {_shown(spline)}, expected one of {', '.join(SPLINES)}"
+        )
+    if controller is not None and controller not in CONTROLLER_KINDS:
+        raise TaskError(
+            f"controller: {_shown(controller)} is not a controller, expected one of "
+            f"{', '.join(CONTROLLER_KINDS)}"
+        )
     content: dict[str, Any] = {
         "points": [list(p) for p in points],
         "times": list(times),

@@ -6,7 +6,7 @@ import { TaskPanel } from "./task.js";
 import { TuningPanel } from "./tuning.js";
 import { MessagesPanel } from "./messages.js";
 import { RobotView } from "./robot3d.js";
-import { toast } from "./util.js";
+import { TOKEN, toast } from "./util.js";
 
 const WINDOW_S = 15;
 
@@ -151,7 +151,8 @@ function dispatch(event) {
 
 let socket = null;
 function connect() {
-  const url = `${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/ws`;
+  const scheme = location.protocol === "https:" ? "wss" : "ws";
+  const url = `${scheme}://${location.host}/ws?token=${encodeURIComponent(TOKEN)}`;
   socket = new WebSocket(url);
   socket.onopen = () => {
     stats.opened++;

@@ -26,8 +26,16 @@ export function mm(value, digits = 2) {
   return (Number(value) * 1000).toFixed(digits);
 }
 
+// The server's token: from the URL printed at start (?token=...), kept for this tab so a
+// reload of the bare address still works. Every API call and the WebSocket carry it.
+export const TOKEN = (() => {
+  const fromUrl = new URLSearchParams(location.search).get("token");
+  if (fromUrl) sessionStorage.setItem("modbot-token", fromUrl);
+  return fromUrl || sessionStorage.getItem("modbot-token") || "";
+})();
+
 export async function api(method, path, body) {
-  const options = { method, headers: {} };
+  const options = { method, headers: { "X-Modbot-Token": TOKEN } };
   if (body !== undefined) {
     options.headers["Content-Type"] = "application/json";
     options.body = JSON.stringify(body);
