@@ -52,8 +52,36 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         status: int = args.func(args)
     except ModbotError as error:
+        if _interrupted(error):
+            return _stopped(args.command)
         print(f"modbot {args.command}: error: {error}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        return 130
+    except BaseException as error:
+        if _interrupted(error):
+            return _stopped(args.command)
+        raise
     return status
+
+
+def _interrupted(error: BaseException) -> bool:
+    """Whether Ctrl-C is behind ``error``: a KeyboardInterrupt, or what it was turned into.
+
+    An interrupt does not always arrive as KeyboardInterrupt: during an import a C
+    extension turns it into ImportError, and asyncio cancels the main task, whose cleanup
+    may raise something else. Each keeps the interrupt in its chain of causes.
+    """
+    seen: set[int] = set()
+    current: BaseException | None = error
+    while current is not None and id(current) not in seen:
+        if isinstance(current, KeyboardInterrupt):
+            return True
+        seen.add(id(current))
+        current = current.__cause__ or current.__context__
+    return False
+
+
+def _stopped(command: str) -> int:
+    """Ctrl-C: one line, no traceback, exit status 130 (128 + SIGINT) as shells expect."""
+    logging.disable(logging.CRITICAL)  # nothing more from tasks torn down at exit
+    print(f"modbot {command}: interrupted (Ctrl-C), stopped", file=sys.stderr)
+    return 130
