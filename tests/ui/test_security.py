@@ -32,15 +32,6 @@ FIELD_OF_ROUTE = {
 }
 
 
-@pytest.fixture(scope="module")
-def robot() -> Iterator[RobotThread]:
-    running = RobotThread().start()
-    try:
-        yield running
-    finally:
-        running.stop()
-
-
 @pytest.fixture
 def bare(robot: RobotThread) -> Iterator[TestClient]:
     """A client that sends only what each test adds: no token, no origin."""

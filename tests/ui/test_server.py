@@ -24,15 +24,6 @@ CASE_STUDY = load(example_path("cartesian_3dof"))
 CHAIN = [m.id for m in CASE_STUDY.modules]
 
 
-@pytest.fixture(scope="module")
-def robot() -> Iterator[RobotThread]:
-    running = RobotThread().start()
-    try:
-        yield running
-    finally:
-        running.stop()
-
-
 @pytest.fixture
 def client(robot: RobotThread) -> Iterator[TestClient]:
     assert robot.app is not None

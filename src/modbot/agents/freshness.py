@@ -66,6 +66,7 @@ class ReplayGuard:
             )
         self.window_s = float(window_s)
         self.depth = int(depth)
+        self._mask = (1 << self.depth) - 1
         self._clock = clock
         self._earliest = clock() - float(skew_s)
         self._sessions: dict[bytes, _Session] = {}
@@ -95,7 +96,7 @@ class ReplayGuard:
             return None
         if counter > state.highest:
             shift = counter - state.highest
-            state.seen = ((state.seen << shift) | 1) & ((1 << self.depth) - 1)
+            state.seen = ((state.seen << shift) | 1) & self._mask if shift < self.depth else 1
             state.highest = counter
         else:
             behind = state.highest - counter
