@@ -91,7 +91,7 @@ def _guard_only() -> Callable[[int], None]:
 
 
 def measure(quick: bool) -> dict[str, Any]:
-    batch, repeats = (2000, 5) if quick else (20000, 15)
+    batch, repeats = (2000, 5) if quick else (5000, 9)
     report: dict[str, Any] = {"quick": quick, "load_average_at_start": os.getloadavg()[0]}
     report["replay_check_us"] = round(_per_message_us(_guard_only(), batch, repeats), 3)
     for name, payload in PAYLOADS.items():
