@@ -30,7 +30,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 #: How far a message's timestamp may differ from the receiver's clock, s (latency + skew).
-DEFAULT_WINDOW_S = 2.0
+#: Generous on purpose: replays within a session are caught by the counter, and a restarted
+#: receiver by ``skew_s``; the window only bounds how long a session must be remembered, and
+#: a message delayed by a loaded host must not be lost as stale.
+DEFAULT_WINDOW_S = 10.0
 #: How much earlier than the receiver's start a message may be stamped (clock skew), s.
 DEFAULT_SKEW_S = 0.5
 #: How many counters behind the highest one a message may arrive and still be accepted.
