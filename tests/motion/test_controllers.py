@@ -250,7 +250,8 @@ def test_adaptation_learns_an_undeclared_constant_force(model: PneumaticJointMod
         ct.step(reference, JointMeasurement(0.099, 2e5, 2e5, 0.0), DT)
     assert ct.load_estimate == pytest.approx(1000.0 * 20.0 * 0.001 * 100 * DT, rel=1e-6)
     # Projection: it never exceeds the actuator's own force, however long the stall.
-    ct.set_gains({**gains.as_dict(), "adapt_load": 1e9})
+    highest = ComputedTorqueGains.ranges()["adapt_load"][1]  # the fastest adaptation allowed
+    ct.set_gains({**gains.as_dict(), "adapt_load": highest})
     for _ in range(100):
         ct.step(reference, JointMeasurement(0.099, 2e5, 2e5, 0.0), DT)
     assert ct.load_estimate == pytest.approx(model.actuator.nominal_force)
