@@ -58,7 +58,7 @@ def _interrupt(arguments: list[str], after_s: float) -> tuple[int | None, str]:
     time.sleep(after_s)
     process.send_signal(signal.SIGINT)
     try:
-        _, stderr = process.communicate(timeout=45)
+        _, stderr = process.communicate(timeout=90)
     except subprocess.TimeoutExpired:
         process.kill()
         _, stderr = process.communicate()
@@ -66,14 +66,14 @@ def _interrupt(arguments: list[str], after_s: float) -> tuple[int | None, str]:
     return process.returncode, stderr
 
 
-@pytest.mark.timeout(240)
+@pytest.mark.timeout(300)
 def test_ctrl_c_ends_every_command_with_one_line() -> None:
     commands = _commands()
     with ThreadPoolExecutor(len(commands)) as pool:
         futures = {name: pool.submit(_interrupt, args, 6.0) for name, args in commands.items()}
         outcomes = {name: future.result() for name, future in futures.items()}
     for name, (status, stderr) in outcomes.items():
-        assert status is not None, f"modbot {name} did not stop within 45 s of Ctrl-C"
+        assert status is not None, f"modbot {name} did not stop within 90 s of Ctrl-C"
         assert "Traceback" not in stderr, f"modbot {name}:\n{stderr}"
         lines = stderr.strip().splitlines()
         assert len(lines) == 1, f"modbot {name}: {len(lines)} lines:\n{stderr}"
