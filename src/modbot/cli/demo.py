@@ -18,6 +18,7 @@ from typing import Any
 
 from modbot.cli.recording import add_record_arguments, recordings
 from modbot.cli.report import print_joint_errors
+from modbot.cli.serve import access_options, add_access_arguments
 
 
 def register(subparsers: Any) -> None:
@@ -42,6 +43,7 @@ def register(subparsers: Any) -> None:
                         help="run the robot in real time and serve the web dashboard until stopped")
     parser.add_argument("--host", default="127.0.0.1", help="with --ui: address to bind")
     parser.add_argument("--port", type=int, default=8765, help="with --ui: port to bind")
+    add_access_arguments(parser, prefix="with --ui: ")
     parser.set_defaults(func=run)
 
 
@@ -50,7 +52,8 @@ def run(args: argparse.Namespace) -> int:
     if args.ui:
         from modbot.ui.live import serve_demo
 
-        return serve_demo(args.host, args.port, controller=args.controller, recordings=records)
+        return serve_demo(args.host, args.port, controller=args.controller, recordings=records,
+                          **access_options(args))
     from modbot.mechatronic.demo import DemoOptions, run_demo
 
     options = DemoOptions(

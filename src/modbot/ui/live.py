@@ -14,6 +14,7 @@ import asyncio
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from modbot.agents import (
     Clock,
@@ -128,20 +129,25 @@ async def run_live_demo(
     on_ready: Callable[[str], None] | None = None,
     stop: asyncio.Event | None = None,
     recordings: tuple[tuple[Path, str], ...] = (),
+    **access: Any,
 ) -> None:
     """Run the robot in real time and serve the dashboard until ``stop`` is set (or Ctrl-C).
 
     ``recordings`` ((path, format) pairs) record the telemetry while it runs; each file is
-    readable up to the last sample if the process is killed.
+    readable up to the last sample if the process is killed. ``access`` are
+    `DashboardServer`'s token and host options; checked before the robot starts, so a
+    refused ``--host`` costs nothing.
     """
     from modbot.mechatronic.demo import start_recordings
 
+    server_options = {"host": host, "port": port, **access}
+    DashboardServer.check_access(**server_options)
     robot = await start_live_robot(WallClock(), assembly=assembly, controller=controller)
     recorders = await start_recordings(
         robot.platform, Path(assembly or example_path("cartesian_3dof")), recordings
     )
     server = DashboardServer(
-        robot.platform, recogniser=robot.recogniser, host=host, port=port, bench=robot.bench
+        robot.platform, recogniser=robot.recogniser, bench=robot.bench, **server_options
     )
     try:
         url = await server.start()
@@ -165,6 +171,7 @@ def serve_demo(
     port: int = DEFAULT_PORT,
     controller: str = "ct",
     recordings: tuple[tuple[Path, str], ...] = (),
+    **access: Any,
 ) -> int:
     """`modbot demo --ui`: print the dashboard's URL, serve until Ctrl-C; exit status 0."""
 
@@ -173,5 +180,5 @@ def serve_demo(
               "(Ctrl-C stops)", flush=True)
 
     asyncio.run(run_live_demo(host=host, port=port, controller=controller, on_ready=announce,
-                              recordings=recordings))
+                              recordings=recordings, **access))
     return 0
