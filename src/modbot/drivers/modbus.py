@@ -1,0 +1,256 @@
+"""Industrial remote I/O over Modbus TCP: a module built from off-the-shelf I/O modules.
+
+Instead of its own microcontroller, a module can have a Modbus TCP I/O coupler: an analogue
+output for the valve, analogue inputs for the pressures and the position sensor's value as
+registers. `ModbusDriver` is the module's `Driver` on such a coupler, with pymodbus's
+synchronous TCP client; the register map is part of the hardware file (``[modbus.registers]``,
+`RegisterMap`):
+
+* input registers (function 04), read in one request per `read_sensors`: position counts
+  (i32 over two registers, high word first — the usual Modbus word order), pressure A and
+  B codes (u16), acceleration code (i16, two's complement) and a sample counter (u16, +1 per
+  converter sample, so that a frozen coupler is seen);
+* one holding register (function 06, one request per `set_valve`): the valve DAC code.
+
+A request that fails or does not answer within ``faults.timeout_s`` is retried
+``faults.retries`` times, then it is a ``timeout`` fault; a counter that does not advance
+for ``faults.stale_reads`` reads is ``stale``; readings out of range are ``out_of_range``
+(as on SPI). The valve is centred before the `DriverFault` is raised — or, when the coupler
+no longer answers, by its fieldbus watchdog (the world's valve timeout in simulation).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from modbot.drivers.codes import ConverterScales
+from modbot.drivers.driver import JointReading
+from modbot.drivers.lifecycle import HardwareDriver, HardwareError, LinkFaults
+
+if TYPE_CHECKING:
+    from pymodbus.client import ModbusTcpClient
+
+#: The most input registers the map may span (they are read in one request).
+MAX_SPAN = 16
+
+
+class RegisterMap(BaseModel):
+    """Register addresses (0-based) of one module's I/O on its coupler."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    position: int = Field(default=0, ge=0, le=65534)
+    pressure_a: int = Field(default=2, ge=0, le=65535)
+    pressure_b: int = Field(default=3, ge=0, le=65535)
+    acceleration: int = Field(default=4, ge=0, le=65535)
+    sample: int = Field(default=5, ge=0, le=65535)
+    valve: int = Field(default=0, ge=0, le=65535)
+
+    @model_validator(mode="after")
+    def _layout(self) -> RegisterMap:
+        used = {self.position: "position", self.position + 1: "position"}
+        for name in ("pressure_a", "pressure_b", "acceleration", "sample"):
+            address = getattr(self, name)
+            if address in used:
+                raise ValueError(
+                    f"{name}: input register {address} is already taken by {used[address]}"
+                )
+            used[address] = name
+        if self.span > MAX_SPAN:
+            raise ValueError(
+                f"the input registers span {self.span} addresses, at most {MAX_SPAN} "
+                "(they are read in one request)"
+            )
+        return self
+
+    @property
+    def first(self) -> int:
+        return min(self.position, self.pressure_a, self.pressure_b, self.acceleration, self.sample)
+
+    @property
+    def span(self) -> int:
+        last = max(
+            self.position + 1, self.pressure_a, self.pressure_b, self.acceleration, self.sample
+        )
+        return last - self.first + 1
+
+
+class ModbusConfig(BaseModel):
+    """``[modbus]`` of a hardware file: where the coupler is and its register map.
+
+    ``ports`` gives some modules a port of their own (a bench where one host serves several
+    modules' I/O, as ``modbot world --modbus-base-port`` does); the others use ``port``.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    host: str = Field(default="127.0.0.1", min_length=1)
+    port: int = Field(default=502, ge=1, le=65535)
+    ports: dict[str, int] = Field(default_factory=dict)
+    unit: int = Field(default=1, ge=0, le=247)
+    registers: RegisterMap = RegisterMap()
+
+    @model_validator(mode="after")
+    def _ports(self) -> ModbusConfig:
+        for module_id, port in self.ports.items():
+            if not 1 <= port <= 65535:
+                raise ValueError(f"ports.{module_id}: port {port} is outside 1..65535")
+        return self
+
+    def port_of(self, module_id: str) -> int:
+        return self.ports.get(module_id, self.port)
+
+
+def signed16(value: int) -> int:
+    return value - 0x10000 if value & 0x8000 else value
+
+
+def unsigned16(value: int) -> int:
+    return value & 0xFFFF
+
+
+def split32(value: int) -> list[int]:
+    """A signed 32-bit value as two registers, high word first."""
+    raw = value & 0xFFFFFFFF
+    return [raw >> 16, raw & 0xFFFF]
+
+
+def join32(high: int, low: int) -> int:
+    raw = (high << 16) | low
+    return raw - 0x1_0000_0000 if raw & 0x8000_0000 else raw
+
+
+class ModbusDriver(HardwareDriver):
+    """The `Driver` of a module whose I/O is a Modbus TCP coupler (see the module docstring)."""
+
+    def __init__(
+        self,
+        config: ModbusConfig,
+        module_id: str,
+        *,
+        scales: ConverterScales,
+        faults: LinkFaults,
+        valve_centre_v: float,
+        command_range_v: tuple[float, float],
+        travel: tuple[float, float],
+        clock: Callable[[], float] = time.time,
+    ) -> None:
+        self.port = config.port_of(module_id)
+        super().__init__(
+            f"Modbus TCP I/O {config.host}:{self.port} (unit {config.unit})",
+            scales=scales,
+            faults=faults,
+            valve_centre_v=valve_centre_v,
+            command_range_v=command_range_v,
+            travel=travel,
+        )
+        self.config = config
+        self._clock = clock
+        self._client: ModbusTcpClient | None = None
+        self._centre_code = scales.valve_code(valve_centre_v)
+        #: Requests sent, failed requests (each retried or faulted).
+        self.requests = 0
+        self.failures = 0
+
+    # -- lifecycle ---------------------------------------------------------------------------
+    def _open_device(self) -> None:
+        from pymodbus.client import ModbusTcpClient
+
+        client = ModbusTcpClient(
+            self.config.host, port=self.port, timeout=self.faults.timeout_s, retries=0
+        )
+        if not client.connect():
+            client.close()
+            raise HardwareError(
+                f"{self.device}: no answer within {self.faults.timeout_s:g} s; is the I/O "
+                "coupler (or `modbot world --modbus-base-port`) running at this address?"
+            )
+        self._client = client
+        problem = self._request(self._read_block)
+        if isinstance(problem, str):
+            self._release()
+            raise HardwareError(f"{self.device}: {problem}")
+        if self._request(self._write_code, self._centre_code) is not None:
+            self._release()
+            raise HardwareError(f"{self.device}: the valve register does not take a write")
+
+    def _close_device(self) -> None:
+        self._release()
+
+    def _release(self) -> None:
+        client, self._client = self._client, None
+        if client is not None:
+            client.close()
+
+    # -- requests ----------------------------------------------------------------------------
+    def _read_block(self) -> list[int] | str:
+        assert self._client is not None
+        registers = self.config.registers
+        answer = self._client.read_input_registers(
+            registers.first, count=registers.span, device_id=self.config.unit
+        )
+        if answer.isError():
+            return f"reading input registers {registers.first}..: {answer}"
+        return list(answer.registers)
+
+    def _write_code(self, code: int) -> str | None:
+        assert self._client is not None
+        answer = self._client.write_register(
+            self.config.registers.valve, code, device_id=self.config.unit
+        )
+        return f"writing the valve register: {answer}" if answer.isError() else None
+
+    def _request(self, call: Callable[..., Any], *args: Any) -> Any:
+        """``call(*args)`` with the retry policy; the result, or the last error as a string
+        (a `list` result is registers, a `str` an error, `None` a write that worked)."""
+        from pymodbus.exceptions import ModbusException
+
+        problem = "not connected"
+        for _ in range(1 + self.faults.retries):
+            if self._client is None:
+                break
+            self.requests += 1
+            try:
+                result = call(*args)
+            except ModbusException as error:
+                result = str(error)
+            if not isinstance(result, str):
+                return result
+            self.failures += 1
+            problem = result
+        return problem
+
+    # -- the Driver calls ----------------------------------------------------------------------
+    def _read(self) -> JointReading:
+        block = self._request(self._read_block)
+        if isinstance(block, str):
+            raise self._fail("timeout", f"{self.device}: {block}")
+        registers = self.config.registers
+        first = registers.first
+        self._check_sample(block[registers.sample - first])
+        return self._reading(
+            self._clock(),
+            join32(block[registers.position - first], block[registers.position + 1 - first]),
+            block[registers.pressure_a - first],
+            block[registers.pressure_b - first],
+            signed16(block[registers.acceleration - first]),
+        )
+
+    def _write(self, volts: float) -> None:
+        problem = self._request(self._write_code, self.scales.valve_code(volts))
+        if problem is not None:
+            raise self._fail("timeout", f"{self.device}: {problem}")
+
+    def _centre(self) -> bool:
+        if self._client is None:
+            return False
+        from pymodbus.exceptions import ModbusException
+
+        try:
+            return self._write_code(self._centre_code) is None
+        except (ModbusException, OSError):  # the coupler's watchdog centres it
+            return False
