@@ -1,8 +1,10 @@
 """`modbot module --id M`: one module's computer in its own process.
 
 It starts the module's distribution agent, which instantiates the module's resource agent
-(reaching its joint in the `modbot world` process) and its controller (a 1 kHz real-time
-loop) from serialized descriptions; both register with the robot's leader.
+(reaching its joint in the `modbot world` process, or with ``--hardware FILE`` the module's
+own device) and its controller (a 1 kHz real-time loop) from serialized descriptions; both
+register with the robot's leader. ``--hardware FILE --check`` only reads the device's
+sensors and prints them.
 """
 
 from __future__ import annotations
@@ -37,6 +39,25 @@ def register(subparsers: Any) -> None:
         metavar="S",
         help="how long to wait for the world and the leader (default 30 s)",
     )
+    parser.add_argument(
+        "--hardware",
+        metavar="FILE",
+        help="drive the module's own device described by this hardware file (e.g. "
+        "examples/hardware/spi.toml) instead of the `modbot world` joint",
+    )
+    parser.add_argument(
+        "--check",
+        action="store_true",
+        help="with --hardware: open the device, read its sensors, print what was read and "
+        "exit; nothing is moved and no other process is needed",
+    )
+    parser.add_argument(
+        "--samples",
+        type=int,
+        default=100,
+        metavar="N",
+        help="with --check: how many samples to read, 1 ms apart (default 100)",
+    )
     add_realtime_argument(parser)
     parser.set_defaults(func=run)
 
@@ -44,6 +65,8 @@ def register(subparsers: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     from modbot.runtime.module_host import ModuleHostOptions, run_module
 
+    if args.check:
+        return check(args)
     return run_module(
         ModuleHostOptions(
             module_id=args.module_id,
@@ -54,5 +77,17 @@ def run(args: argparse.Namespace) -> int:
             controller=args.controller,
             startup_timeout_s=args.startup_timeout,
             realtime_priority=args.realtime_priority or None,
+            hardware=args.hardware,
         )
     )
+
+
+def check(args: argparse.Namespace) -> int:
+    """``--check``: read the sensors through the hardware file's driver, move nothing."""
+    from modbot.drivers.check import check_hardware
+    from modbot.drivers.lifecycle import HardwareError
+
+    if args.hardware is None:
+        raise HardwareError("--check needs --hardware FILE (the device to check)")
+    print(check_hardware(args.hardware, args.module_id, samples=args.samples), flush=True)
+    return 0

@@ -78,6 +78,14 @@ def register(subparsers: Any) -> None:
         metavar="S",
         help="centre a module's valve when it sent no command for this long (default 0.1 s)",
     )
+    parser.add_argument(
+        "--modbus-base-port",
+        type=int,
+        metavar="P",
+        help="also serve each module's I/O as a Modbus TCP server on 127.0.0.1, module j of "
+        "the assembly on port P + j (for `modbot module --hardware examples/hardware/"
+        "modbus.toml`)",
+    )
     add_realtime_argument(parser)
     parser.set_defaults(func=run)
 
@@ -96,6 +104,7 @@ def run(args: argparse.Namespace) -> int:
             friction_scale=args.friction_scale,
             seed=args.seed,
             valve_timeout_s=args.valve_timeout,
+            modbus_base_port=args.modbus_base_port,
             realtime_priority=args.realtime_priority or None,
         )
     )

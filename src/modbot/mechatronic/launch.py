@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 from modbot.agents import Clock, InProcessNetwork, InProcessTransport, Platform
 from modbot.agents.yellow_pages import YellowPages
+from modbot.drivers import Driver
 from modbot.mechatronic import names
 from modbot.mechatronic.cell import SimulatedCell
 from modbot.mechatronic.controller import ModuleController
@@ -26,6 +27,8 @@ from modbot.mechatronic.leader import CoalitionLeader
 from modbot.mechatronic.periodic import PeriodicLoop
 from modbot.mechatronic.resource import ResourceAgent
 from modbot.mechatronic.runners import LockstepScheduler, LoopRunner, RealtimeRunner
+
+DriverFactory = Callable[["CellHandle", str], Driver]
 
 
 @dataclass
@@ -60,6 +63,9 @@ class CellHandle:
     physics_thread: PeriodicLoop | None = None
     modules: dict[str, ModuleAgents] = field(default_factory=dict)
     own_platforms: list[Platform] = field(default_factory=list)
+    #: Builds a module's driver instead of the cell's own (e.g. a real driver on a device
+    #: emulator on the cell's joint); it may add physics hooks to ``handle.scheduler``.
+    driver_factory: DriverFactory | None = None
 
     def runner(self) -> LoopRunner:
         """A loop runner that fits the clock: lock-step in simulation, a thread otherwise."""
@@ -79,9 +85,10 @@ class CellHandle:
             await platform.start()
             self.own_platforms.append(platform)
         driver = self.cell.driver(module_id)
+        hardware = driver if self.driver_factory is None else self.driver_factory(self, module_id)
         resource = ResourceAgent(
             module_id,
-            driver,
+            hardware,
             driver.port_report(),
             robot=self.robot,
             line=self.line,
@@ -192,6 +199,7 @@ async def start_cell(
     leader_options: dict[str, object] | None = None,
     start_modules: bool = True,
     zero_positions: Mapping[str, float] | None = None,
+    driver_factory: DriverFactory | None = None,
 ) -> CellHandle:
     """Start a robot's agents for ``cell`` on ``clock``; returns once every module is up.
 
@@ -199,7 +207,8 @@ async def start_cell(
     agent for the line; pass one (already started, with the yellow pages) to put several
     robots on one platform, and a shared ``scheduler`` to tick them all in one schedule.
     The base and effector types the leader assumes are the cell's. ``zero_positions``
-    overrides modules' zero (by module id).
+    overrides modules' zero (by module id); ``driver_factory(handle, module_id)`` gives
+    each module its driver (default: the cell's).
     """
     network = network if network is not None else InProcessNetwork()
     if platform is None:
@@ -240,6 +249,7 @@ async def start_cell(
         separate_platforms=separate_platforms,
         scheduler=scheduler,
         physics_thread=physics_thread,
+        driver_factory=driver_factory,
     )
     if start_modules:
         zeros = zero_positions or {}

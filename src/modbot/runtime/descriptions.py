@@ -42,6 +42,7 @@ class ModuleAgentOptions:
     lease: float = 1.0
     telemetry_rate_hz: float = 100.0
     realtime_priority: int | None = 50
+    hardware: str | None = None
 
 
 def _field(
@@ -80,6 +81,7 @@ def module_agent_descriptions(
             "report": report,
             "valve_centre_v": float(centre),
             "host": options.host,
+            **({} if options.hardware is None else {"hardware": options.hardware}),
             **common,
         },
     )

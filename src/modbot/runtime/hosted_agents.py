@@ -11,9 +11,13 @@ they were given is the one the robot's naming scheme expects.
 
 from __future__ import annotations
 
+import asyncio
 from typing import Any
 
 from modbot.agents import Clock
+from modbot.drivers import Driver
+from modbot.drivers.hardware_file import driver_from_file
+from modbot.drivers.lifecycle import HardwareDriver
 from modbot.drivers.remote import RemoteDriver
 from modbot.mechatronic import names
 from modbot.mechatronic.controller import ModuleController
@@ -37,7 +41,9 @@ class HostedResourceAgent(ResourceAgent):
 
     ``report`` is the module's `ModuleReport` as JSON (what its pins sense);
     ``valve_centre_v`` the voltage that closes its valve; ``stale_after_s`` how old a
-    sensor sample may get before the driver declares the world gone.
+    sensor sample may get before the driver declares the world gone. With ``hardware`` (the
+    path of a hardware file, `modbot.drivers.hardware_file`) the joint is the module's own
+    device instead, opened when the agent starts and closed when it ends.
     """
 
     def __init__(
@@ -53,18 +59,26 @@ class HostedResourceAgent(ResourceAgent):
         directory: str = names.YELLOW_PAGES,
         lease: float = 1.0,
         stale_after_s: float = 0.5,
+        hardware: str | None = None,
     ) -> None:
         _check_name(name, names.resource_agent_name(module_id, robot), "resource agent")
-        self.remote = RemoteDriver(
-            names.world_sensor_topic(robot, module_id),
-            names.world_valve_topic(robot, module_id),
-            valve_centre_v=valve_centre_v,
-            stale_after_s=stale_after_s,
-        )
+        description = ModuleReport.model_validate(report)
+        driver: Driver
+        self.remote: RemoteDriver | None = None
+        self.device: HardwareDriver | None = None
+        if hardware is None:
+            driver = self.remote = RemoteDriver(
+                names.world_sensor_topic(robot, module_id),
+                names.world_valve_topic(robot, module_id),
+                valve_centre_v=valve_centre_v,
+                stale_after_s=stale_after_s,
+            )
+        else:  # the module's own hardware, described by its hardware file
+            driver = self.device = driver_from_file(hardware, module_id, description.type)
         super().__init__(
             module_id,
-            self.remote,
-            ModuleReport.model_validate(report),
+            driver,
+            description,
             robot=robot,
             line=line,
             host=host,
@@ -73,13 +87,19 @@ class HostedResourceAgent(ResourceAgent):
         )
 
     async def setup(self) -> None:
-        self.remote.publish_from_caller = publishes_from_any_thread(self.platform)
-        await self.remote.connect(self.platform)
+        if self.remote is not None:
+            self.remote.publish_from_caller = publishes_from_any_thread(self.platform)
+            await self.remote.connect(self.platform)
+        if self.device is not None:
+            await asyncio.to_thread(self.device.open)
         await super().setup()
 
     async def takedown(self) -> None:
         await super().takedown()
-        await self.remote.close()
+        if self.remote is not None:
+            await self.remote.close()
+        if self.device is not None:
+            self.device.close()
 
 
 class PlatformRealtimeRunner:

@@ -50,6 +50,8 @@ class ModuleHostOptions:
     controller: str = "ct"
     startup_timeout_s: float = 30.0
     realtime_priority: int | None = 50
+    #: A hardware file: drive the module's own device instead of the world's joint.
+    hardware: str | None = None
 
     @property
     def host_name(self) -> str:
@@ -133,6 +135,7 @@ async def start_module_host(options: ModuleHostOptions, platform: Platform) -> M
         host=host,
         controller=options.controller,
         realtime_priority=options.realtime_priority,
+        hardware=options.hardware,
     )
     started = []
     for description in module_agent_descriptions(sensed, agent_options):

@@ -162,16 +162,32 @@ class WorldServer:
     def _on_valve(self, wires: _ModuleWires, topic: str, value: JSONValue) -> None:
         """One valve command, on the transport's receiving thread: apply it at once."""
         try:
-            volts = valve_from_json(value, wires.valve_topic)
-            with self._lock:
-                if wires.attached:
-                    self.world.set_valve(wires.joint, volts)
-                    wires.last_command = time.monotonic()
-                    wires.commands += 1
+            self.command_valve(wires, valve_from_json(value, wires.valve_topic))
         except (RemoteDriverError, WorldConfigurationError) as error:
             wires.rejected.append(str(error))
             del wires.rejected[:-10]
             _log.warning("world %s: %s", self.robot_name, error)
+
+    def command_valve(self, wires: _ModuleWires, volts: float) -> None:
+        """Apply a module's valve command (from any thread) and feed its valve watchdog."""
+        with self._lock:
+            if wires.attached:
+                self.world.set_valve(wires.joint, volts)
+                wires.last_command = time.monotonic()
+                wires.commands += 1
+
+    def read_joint(self, wires: _ModuleWires) -> JointReading:
+        """A module's newest sensor sample (any thread), timed in world seconds."""
+        with self._lock:
+            reading = self.world.read_sensors()
+        j = wires.joint
+        return JointReading(
+            time=float(reading.time),
+            position=float(reading.position[j]),
+            pressure_a=float(reading.pressure_a[j]),
+            pressure_b=float(reading.pressure_b[j]),
+            acceleration=float(reading.acceleration[j]),
+        )
 
     # -- the real-time step (loop thread) ---------------------------------------------------
     def _tick(self, deadline: float) -> None:
