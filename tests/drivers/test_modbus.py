@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import socket
 import threading
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -57,24 +58,37 @@ def test_words_round_trip() -> None:
         assert join32(*split32(value)) == value
 
 
+def _settle(driver) -> None:
+    """Wait (bounded) until two more exchanges ran: the image is newer than the last step."""
+    target = driver.exchanges + 2
+    deadline = time.monotonic() + 10
+    while driver.exchanges < target:
+        assert time.monotonic() < deadline, "the exchange thread stopped"
+        time.sleep(0.0005)
+
+
 def test_readings_over_modbus_equal_the_world_and_writes_move_the_valve(tmp_path) -> None:
     sim = world()
     truth = SimDriver(sim, 0)
     port = free_port()
     with serving(sim, 0, port) as server, driver_on(port, sim, tmp_path) as driver:
-        for k in range(100):
-            driver.set_valve(6.0 if k < 50 else 4.5)
+        for k in range(60):
+            driver.set_valve(6.0 if k < 30 else 4.5)
+            _settle(driver)
             read = driver.read_sensors()
             expected = truth.read_sensors()
             assert (read.position, read.pressure_a, read.pressure_b, read.acceleration) == (
-                expected.position, expected.pressure_a, expected.pressure_b,
+                expected.position,
+                expected.pressure_a,
+                expected.pressure_b,
                 expected.acceleration,
             )
             sim.step(None, 0.001)
         scales = server.scales
         assert sim.valve_commands[0] == scales.volts(scales.valve_code(4.5))
         assert abs(sim.valve_commands[0] - 4.5) <= scales.valve_lsb / 2
-        assert server.writes >= 100 and server.reads >= 100
+        assert server.writes >= 60 and server.reads >= 60
+        assert sim.joint_state()[0][0] > 0.0  # it moved up, then down
     assert sim.valve_commands[0] == 5.0  # close() centred it
 
 
@@ -93,8 +107,11 @@ def test_a_coupler_that_goes_away_mid_run_is_a_timeout_fault(tmp_path) -> None:
         driver.open()
         driver.set_valve(6.0)
         driver.read_sensors()
+    deadline = time.monotonic() + 10
     with pytest.raises(DriverFault) as raised:
-        driver.read_sensors()
+        while time.monotonic() < deadline:  # the exchange thread finds out within ~1 s
+            driver.read_sensors()
+            time.sleep(0.001)
     assert raised.value.code == "timeout"
     assert f"127.0.0.1:{port}" in raised.value.reason
     driver.close()

@@ -174,8 +174,10 @@ class HardwareDriver(ABC):
     def _reading(
         self, time: float, position: int, pressure_a: int, pressure_b: int, acceleration: int
     ) -> JointReading:
-        """Decode raw codes; a position beyond the travel or a pressure converter at its top
-        code (a broken sensor or wire, the supply is well below full scale) is a fault."""
+        """Decode raw codes; a position beyond the travel is a fault (a broken sensor or
+        wire: the piston cannot be there). A pressure at its converter's top code is not:
+        air trapped by a centred valve in front of a moving piston is compressed beyond the
+        supply, and the converter saturates as the simulated world's does."""
         reading = self.scales.reading(time, position, pressure_a, pressure_b, acceleration)
         low, high = self.travel
         margin = self.faults.travel_margin
@@ -185,13 +187,6 @@ class HardwareDriver(ABC):
                 f"{self.device}: position {reading.position:.5f} is outside the travel "
                 f"[{low:g}, {high:g}] by more than {margin:g}",
             )
-        for chamber, code in (("A", pressure_a), ("B", pressure_b)):
-            if code >= self.scales.pressure_top:
-                raise self._fail(
-                    "out_of_range",
-                    f"{self.device}: pressure {chamber} at the top code of its converter "
-                    f"({code}); sensor or wiring fault",
-                )
         return reading
 
     @abstractmethod

@@ -6,22 +6,26 @@ registers. `ModbusDriver` is the module's `Driver` on such a coupler, with pymod
 synchronous TCP client; the register map is part of the hardware file (``[modbus.registers]``,
 `RegisterMap`):
 
-* input registers (function 04), read in one request per `read_sensors`: position counts
+* input registers (function 04), read in one request per exchange: position counts
   (i32 over two registers, high word first — the usual Modbus word order), pressure A and
   B codes (u16), acceleration code (i16, two's complement) and a sample counter (u16, +1 per
   converter sample, so that a frozen coupler is seen);
-* one holding register (function 06, one request per `set_valve`): the valve DAC code.
+* one holding register (function 06, one request per exchange): the valve DAC code.
 
-A request that fails or does not answer within ``faults.timeout_s`` is retried
-``faults.retries`` times, then it is a ``timeout`` fault; a counter that does not advance
-for ``faults.stale_reads`` reads is ``stale``; readings out of range are ``out_of_range``
-(as on SPI). The valve is centred before the `DriverFault` is raised — or, when the coupler
+The exchanges run cyclically in a thread of their own (the process image of a fieldbus
+master), never on the control loop's. A request that fails or does not answer within
+``faults.timeout_s`` is retried ``faults.retries`` times, then it is a ``timeout`` fault;
+so is an image older than ``stale_after_s``; a counter that does not advance for
+``faults.stale_reads`` reads is ``stale``; readings out of range are ``out_of_range`` (as
+on SPI). The valve is centred before the `DriverFault` is raised — or, when the coupler
 no longer answers, by its fieldbus watchdog (the world's valve timeout in simulation).
 """
 
 from __future__ import annotations
 
+import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
@@ -84,6 +88,8 @@ class ModbusConfig(BaseModel):
 
     ``ports`` gives some modules a port of their own (a bench where one host serves several
     modules' I/O, as ``modbot world --modbus-base-port`` does); the others use ``port``.
+    ``cycle_s``: the process image's exchange period; ``hold_after_s``: older images centre
+    the valve instead of moving it; ``stale_after_s``: older images are a ``timeout`` fault.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -93,6 +99,9 @@ class ModbusConfig(BaseModel):
     ports: dict[str, int] = Field(default_factory=dict)
     unit: int = Field(default=1, ge=0, le=247)
     registers: RegisterMap = RegisterMap()
+    cycle_s: float = Field(default=0.001, ge=1e-4, le=0.1)
+    hold_after_s: float = Field(default=0.02, gt=0, le=1.0)
+    stale_after_s: float = Field(default=0.5, gt=0, le=10.0)
 
     @model_validator(mode="after")
     def _ports(self) -> ModbusConfig:
@@ -125,7 +134,16 @@ def join32(high: int, low: int) -> int:
 
 
 class ModbusDriver(HardwareDriver):
-    """The `Driver` of a module whose I/O is a Modbus TCP coupler (see the module docstring)."""
+    """The `Driver` of a module whose I/O is a Modbus TCP coupler (see the module docstring).
+
+    The requests never run on the control loop's thread. As a fieldbus master does, an
+    exchange thread cycles the process image every ``config.cycle_s``: it writes the newest
+    valve code and reads the input registers. `read_sensors` returns the newest image (and
+    raises what the exchange found wrong, as a `DriverFault` on the caller's thread);
+    `set_valve` leaves the code for the next exchange — or the centre code while the newest
+    image is older than ``config.hold_after_s``, so that a stalled exchange never lets a
+    stale measurement drive the valve.
+    """
 
     def __init__(
         self,
@@ -152,9 +170,23 @@ class ModbusDriver(HardwareDriver):
         self._clock = clock
         self._client: ModbusTcpClient | None = None
         self._centre_code = scales.valve_code(valve_centre_v)
-        #: Requests sent, failed requests (each retried or faulted).
+        self._code = self._centre_code
+        # (registers, monotonic time of the exchange) — replaced as one reference
+        self._image: tuple[list[int], float] | None = None
+        self._problem: tuple[str, str] | None = None
+        self._running = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._durations_us: deque[float] = deque(maxlen=65_536)
+        #: Requests sent, failed requests (each retried or faulted), exchanges completed,
+        #: valve commands replaced by the centre because the image was old.
         self.requests = 0
         self.failures = 0
+        self.exchanges = 0
+        self.stale_holds = 0
+
+    def exchange_durations_us(self) -> list[float]:
+        """How long each recent exchange (write + read) took, µs."""
+        return list(self._durations_us)
 
     # -- lifecycle ---------------------------------------------------------------------------
     def _open_device(self) -> None:
@@ -170,23 +202,66 @@ class ModbusDriver(HardwareDriver):
                 "coupler (or `modbot world --modbus-base-port`) running at this address?"
             )
         self._client = client
-        problem = self._request(self._read_block)
-        if isinstance(problem, str):
+        self._code = self._centre_code
+        self._image = None
+        self._problem = None
+        problem = self._exchange()
+        if problem is not None:
             self._release()
-            raise HardwareError(f"{self.device}: {problem}")
-        if self._request(self._write_code, self._centre_code) is not None:
-            self._release()
-            raise HardwareError(f"{self.device}: the valve register does not take a write")
+            raise HardwareError(f"{self.device}: {problem[1]}")
+        self._running.set()
+        self._thread = threading.Thread(
+            target=self._cycle, name=f"modbus {self.config.host}:{self.port}", daemon=True
+        )
+        self._thread.start()
 
     def _close_device(self) -> None:
+        self._stop_thread()
+        if self._client is not None and self._problem is None:
+            self._request(self._write_code, self._centre_code)  # the last word: centred
         self._release()
+
+    def _stop_thread(self) -> None:
+        self._running.clear()
+        thread, self._thread = self._thread, None
+        if thread is not None and thread is not threading.current_thread():
+            thread.join(timeout=2 * self.faults.timeout_s * (1 + self.faults.retries) + 1)
 
     def _release(self) -> None:
         client, self._client = self._client, None
         if client is not None:
             client.close()
 
-    # -- requests ----------------------------------------------------------------------------
+    # -- the exchange (its own thread) -------------------------------------------------------
+    def _cycle(self) -> None:
+        period = self.config.cycle_s
+        deadline = time.monotonic()
+        while self._running.is_set():
+            problem = self._exchange()
+            if problem is not None:
+                self._problem = problem
+                return
+            deadline += period
+            pause = deadline - time.monotonic()
+            if pause > 0:
+                time.sleep(pause)
+            else:
+                deadline = time.monotonic()
+
+    def _exchange(self) -> tuple[str, str] | None:
+        """Write the valve code, read the inputs; (code, reason) when it failed."""
+        begun = time.perf_counter_ns()
+        problem = self._request(self._write_code, self._code)
+        if problem is not None:
+            return "timeout", f"{self.device}: {problem}"
+        block = self._request(self._read_block)
+        if isinstance(block, str):
+            return "timeout", f"{self.device}: {block}"
+        self._image = (block, time.monotonic())
+        self.exchanges += 1
+        self._durations_us.append((time.perf_counter_ns() - begun) / 1e3)
+        return None
+
     def _read_block(self) -> list[int] | str:
         assert self._client is not None
         registers = self.config.registers
@@ -205,8 +280,7 @@ class ModbusDriver(HardwareDriver):
         return f"writing the valve register: {answer}" if answer.isError() else None
 
     def _request(self, call: Callable[..., Any], *args: Any) -> Any:
-        """``call(*args)`` with the retry policy; the result, or the last error as a string
-        (a `list` result is registers, a `str` an error, `None` a write that worked)."""
+        """``call(*args)`` with the retry policy; its result, or the last error as a string."""
         from pymodbus.exceptions import ModbusException
 
         problem = "not connected"
@@ -216,7 +290,7 @@ class ModbusDriver(HardwareDriver):
             self.requests += 1
             try:
                 result = call(*args)
-            except ModbusException as error:
+            except (ModbusException, OSError) as error:
                 result = str(error)
             if not isinstance(result, str):
                 return result
@@ -224,11 +298,21 @@ class ModbusDriver(HardwareDriver):
             problem = result
         return problem
 
-    # -- the Driver calls ----------------------------------------------------------------------
+    # -- the Driver calls (the control loop's thread) ---------------------------------------
     def _read(self) -> JointReading:
-        block = self._request(self._read_block)
-        if isinstance(block, str):
-            raise self._fail("timeout", f"{self.device}: {block}")
+        problem = self._problem
+        if problem is not None:
+            raise self._fail(*problem)
+        image = self._image
+        assert image is not None  # open() made the first exchange
+        block, taken = image
+        age = time.monotonic() - taken
+        if age > self.config.stale_after_s:
+            raise self._fail(
+                "timeout",
+                f"{self.device}: no exchange for {age:.3f} s (limit "
+                f"{self.config.stale_after_s:g} s)",
+            )
         registers = self.config.registers
         first = registers.first
         self._check_sample(block[registers.sample - first])
@@ -241,16 +325,17 @@ class ModbusDriver(HardwareDriver):
         )
 
     def _write(self, volts: float) -> None:
-        problem = self._request(self._write_code, self.scales.valve_code(volts))
-        if problem is not None:
-            raise self._fail("timeout", f"{self.device}: {problem}")
+        image = self._image
+        if image is None or time.monotonic() - image[1] > self.config.hold_after_s:
+            self._code = self._centre_code  # no fresh measurement: do not move the joint
+            self.stale_holds += 1
+            return
+        self._code = self.scales.valve_code(volts)
 
     def _centre(self) -> bool:
+        self._code = self._centre_code
+        if self._thread is not None and self._thread.is_alive():
+            return True  # the next exchange writes it
         if self._client is None:
             return False
-        from pymodbus.exceptions import ModbusException
-
-        try:
-            return self._write_code(self._centre_code) is None
-        except (ModbusException, OSError):  # the coupler's watchdog centres it
-            return False
+        return self._request(self._write_code, self._centre_code) is None

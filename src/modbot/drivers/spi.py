@@ -17,9 +17,9 @@ policy (`LinkFaults`, ``[faults]`` of the hardware file):
 * the sequence echo says whether the previous command arrived; more than ``max_missed``
   in a row is a ``timeout`` fault;
 * a sample counter that does not advance for ``stale_reads`` reads is a ``stale`` fault;
-* a position beyond the travel by more than ``travel_margin``, or a pressure at the top
-  code of its converter, is an ``out_of_range`` fault; the microcontroller's watchdog or
-  sensor flags are ``watchdog`` / ``sensor`` faults.
+* a position beyond the travel by more than ``travel_margin`` is an ``out_of_range``
+  fault; the microcontroller's watchdog or sensor flags are ``watchdog`` / ``sensor``
+  faults.
 
 A fault centres the valve (one valve transfer; when the device no longer answers, its
 watchdog centres it within ``watchdog_s``) before `DriverFault` is raised. The position can

@@ -19,10 +19,9 @@ from modbot.agents.clock import run_realtime
 from modbot.mechatronic.names import check_name, world_presence_topic
 from modbot.runtime.network import NetworkOptions, publishes_from_any_thread, wait_for_signal
 from modbot.runtime.realtime import prepare_realtime_process
-from modbot.runtime.remote_io import start_remote_io, stop_remote_io
+from modbot.runtime.remote_io import RemoteIo
 from modbot.runtime.world_agent import WorldAgent, world_agent_name
 from modbot.runtime.world_server import WorldServer
-from modbot.world.devices.modbus_io import RemoteIoServer
 
 #: Presence samples per second on the world's presence topic.
 PRESENCE_RATE_HZ = 5.0
@@ -80,15 +79,16 @@ async def serve_world(options: WorldOptions) -> int:
     platform = Platform(f"world-{robot_name}", options.network.transport())
     await platform.start()
     presence: asyncio.Task[None] | None = None
-    remote_io: list[RemoteIoServer] = []
+    remote_io: RemoteIo | None = None
     try:
         await platform.add_agent(WorldAgent(world_agent_name(robot_name), server))
         await server.start(platform, publish_from_loop_thread=publishes_from_any_thread(platform))
         if options.modbus_base_port is not None:
-            remote_io = await start_remote_io(server, options.modbus_base_port)
+            remote_io = RemoteIo(server, options.modbus_base_port)
+            await remote_io.start()
             ports = ", ".join(
                 f"{m} on 127.0.0.1:{r.port}"
-                for m, r in zip(server.modules, remote_io, strict=True)
+                for m, r in zip(server.modules, remote_io.servers, strict=True)
             )
             print(f"modbot world {robot_name}: Modbus TCP I/O: {ports}", flush=True)
         presence = asyncio.create_task(_announce_presence(server, platform, robot_name))
@@ -104,7 +104,8 @@ async def serve_world(options: WorldOptions) -> int:
             presence.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await presence
-        await stop_remote_io(remote_io)
+        if remote_io is not None:
+            await remote_io.stop()
         await server.stop()
         state = server.state()
         await platform.stop()
