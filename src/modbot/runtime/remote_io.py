@@ -2,9 +2,9 @@
 
 The world process then serves, besides its platform topics, one `RemoteIoServer` per module
 on 127.0.0.1 (module j of the assembly on port P + j, `RemoteIo`), wired to the module's
-joint through `WorldServer.read_joint`/`command_valve` — so a Modbus valve write feeds the same valve
-watchdog as a topic command, the fieldbus watchdog a real coupler has. The converters'
-scales are those of each module's catalogue sensors.
+joint through `WorldServer.read_joint`/`command_valve` — so a Modbus valve write feeds the
+same valve watchdog as a topic command, the fieldbus watchdog a real coupler has. The
+converters' scales are those of each module's catalogue sensors.
 """
 
 from __future__ import annotations
