@@ -125,8 +125,10 @@ def test_a_frozen_coupler_is_stale(tmp_path) -> None:
         driver_on(port, sim, tmp_path) as driver,
         pytest.raises(DriverFault, match="stale"),
     ):
-        for _ in range(600):
+        deadline = time.monotonic() + 10  # 500 exchanges with the counter frozen
+        while time.monotonic() < deadline:
             driver.read_sensors()  # the world never steps: the counter never moves
+            time.sleep(0.001)
 
 
 def test_the_register_map_is_validated() -> None:

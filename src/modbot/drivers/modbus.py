@@ -16,7 +16,7 @@ The exchanges run cyclically in a thread of their own (the process image of a fi
 master), never on the control loop's. A request that fails or does not answer within
 ``faults.timeout_s`` is retried ``faults.retries`` times, then it is a ``timeout`` fault;
 so is an image older than ``stale_after_s``; a counter that does not advance for
-``faults.stale_reads`` reads is ``stale``; readings out of range are ``out_of_range`` (as
+``faults.stale_reads`` exchanges is ``stale``; readings out of range are ``out_of_range`` (as
 on SPI). The valve is centred before the `DriverFault` is raised — or, when the coupler
 no longer answers, by its fieldbus watchdog (the world's valve timeout in simulation).
 """
@@ -174,6 +174,8 @@ class ModbusDriver(HardwareDriver):
         # (registers, monotonic time of the exchange) — replaced as one reference
         self._image: tuple[list[int], float] | None = None
         self._problem: tuple[str, str] | None = None
+        self._exchange_sample = -1
+        self._same_exchanges = 0
         self._running = threading.Event()
         self._thread: threading.Thread | None = None
         self._durations_us: deque[float] = deque(maxlen=65_536)
@@ -205,6 +207,7 @@ class ModbusDriver(HardwareDriver):
         self._code = self._centre_code
         self._image = None
         self._problem = None
+        self._exchange_sample, self._same_exchanges = -1, 0
         problem = self._exchange()
         if problem is not None:
             self._release()
@@ -257,6 +260,15 @@ class ModbusDriver(HardwareDriver):
         block = self._request(self._read_block)
         if isinstance(block, str):
             return "timeout", f"{self.device}: {block}"
+        sample = block[self.config.registers.sample - self.config.registers.first]
+        if sample == self._exchange_sample:
+            self._same_exchanges += 1
+            if self._same_exchanges >= self.faults.stale_reads:
+                return "stale", (
+                    f"{self.device}: the same sensor sample for {self._same_exchanges} exchanges"
+                )
+        else:
+            self._exchange_sample, self._same_exchanges = sample, 0
         self._image = (block, time.monotonic())
         self.exchanges += 1
         self._durations_us.append((time.perf_counter_ns() - begun) / 1e3)
@@ -315,7 +327,6 @@ class ModbusDriver(HardwareDriver):
             )
         registers = self.config.registers
         first = registers.first
-        self._check_sample(block[registers.sample - first])
         return self._reading(
             self._clock(),
             join32(block[registers.position - first], block[registers.position + 1 - first]),
