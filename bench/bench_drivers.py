@@ -230,7 +230,15 @@ def bench_modbus(count: int, rate_seconds: float) -> dict[str, Any]:
 
     sim = _world()
     port = _free_port()
-    text = (HARDWARE / "modbus.toml").read_text().replace("z = 15020", f"z = {port}")
+    # the example file, with the loaded machine's allowances of the HIL test (stalls of
+    # up to 2 s happen under a load of 20+ on 2 cores)
+    text = (
+        (HARDWARE / "modbus.toml")
+        .read_text()
+        .replace("z = 15020", f"z = {port}")
+        .replace("unit = 1\n", "unit = 1\nstale_after_s = 2.0\n")
+        .replace("timeout_s = 0.5 ", "timeout_s = 1.0 ")
+    )
     with tempfile.TemporaryDirectory() as directory:
         path = Path(directory) / "modbus.toml"
         path.write_text(text)
@@ -242,7 +250,7 @@ def bench_modbus(count: int, rate_seconds: float) -> dict[str, Any]:
 
     with _coupler(sim, port):
         driver = build_driver(hardware, "z", sim.robot.modules[0].type)
-        bare = ModbusTcpClient("127.0.0.1", port=port, timeout=1.0, retries=0)
+        bare = ModbusTcpClient("127.0.0.1", port=port, timeout=5.0, retries=1)
         bare.connect()
         try:
 
@@ -394,7 +402,7 @@ def main() -> None:
     report: dict[str, Any] = {
         "spi": bench_spi(count, rate_seconds, with_can=False),
         "spi_can": bench_spi(count, rate_seconds, with_can=True),
-        "modbus_tcp": bench_modbus(count // 2, rate_seconds),
+        "modbus_tcp": bench_modbus(count // 5, rate_seconds),
     }
     if not args.quick:
         report["hardware_in_the_loop"] = bench_hardware_in_the_loop()
