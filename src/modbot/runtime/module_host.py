@@ -51,6 +51,8 @@ class ModuleHostOptions:
     startup_timeout_s: float = 30.0
     realtime_priority: int | None = 50
     lease_s: float = 1.0
+    #: A hardware file: drive the module's own device instead of the world's joint.
+    hardware: str | None = None
 
     @property
     def host_name(self) -> str:
@@ -135,6 +137,7 @@ async def start_module_host(options: ModuleHostOptions, platform: Platform) -> M
         controller=options.controller,
         realtime_priority=options.realtime_priority,
         lease=options.lease_s,
+        hardware=options.hardware,
     )
     started = []
     for description in module_agent_descriptions(sensed, agent_options):

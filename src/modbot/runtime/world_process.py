@@ -20,6 +20,7 @@ from modbot.mechatronic.names import check_name, world_presence_topic
 from modbot.runtime.lockstep_world import LockstepWorldServer
 from modbot.runtime.network import NetworkOptions, publishes_from_any_thread, wait_for_signal
 from modbot.runtime.realtime import prepare_realtime_process
+from modbot.runtime.remote_io import RemoteIo
 from modbot.runtime.world_agent import WorldAgent, world_agent_name
 from modbot.runtime.world_server import WorldServer
 
@@ -41,6 +42,8 @@ class WorldOptions:
     realtime_priority: int | None = 50
     clock: str = "realtime"
     answer_timeout_s: float = 1.0
+    #: Serve module j's I/O over Modbus TCP on 127.0.0.1:(P + j) (`modbot.runtime.remote_io`).
+    modbus_base_port: int | None = None
 
 
 async def announce_presence(server: WorldServer, platform: Platform, robot: str) -> None:
@@ -86,9 +89,18 @@ async def serve_world(options: WorldOptions) -> int:
     platform = Platform(f"world-{robot_name}", options.network.transport())
     await platform.start()
     presence: asyncio.Task[None] | None = None
+    remote_io: RemoteIo | None = None
     try:
         await platform.add_agent(WorldAgent(world_agent_name(robot_name), server))
         await server.start(platform, publish_from_loop_thread=publishes_from_any_thread(platform))
+        if options.modbus_base_port is not None:
+            remote_io = RemoteIo(server, options.modbus_base_port)
+            await remote_io.start()
+            ports = ", ".join(
+                f"{m} on 127.0.0.1:{r.port}"
+                for m, r in zip(server.modules, remote_io.servers, strict=True)
+            )
+            print(f"modbot world {robot_name}: Modbus TCP I/O: {ports}", flush=True)
         presence = asyncio.create_task(announce_presence(server, platform, robot_name))
         modules = ", ".join(server.modules)
         pace = (
@@ -107,6 +119,8 @@ async def serve_world(options: WorldOptions) -> int:
             presence.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await presence
+        if remote_io is not None:
+            await remote_io.stop()
         await server.stop()
         state = server.state()
         await platform.stop()
