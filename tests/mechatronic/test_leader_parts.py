@@ -73,6 +73,11 @@ def test_member_table_ignores_other_roles() -> None:
     assert not table.apply(_notice("join", names.ROLE_LEADER, "x"), ())
     assert table.apply(_notice("join", names.ROLE_CONTROL, "x"), ())
     assert not table.members["x"].complete and table.complete_reports() == ()
+    bad = _notice("join", names.ROLE_RESOURCE, "x", **{PROPERTY_REPORT: {"id": 1}})
+    assert table.apply(bad, ())
+    assert table.members["x"].resource is not None and table.members["x"].report is None
+    assert not table.members["x"].complete and table.complete_reports() == ()
+    assert table.apply(_notice("leave", names.ROLE_RESOURCE, "x"), ())
     # A module off the chain that leaves is gone, not lost.
     assert table.apply(_notice("leave", names.ROLE_CONTROL, "x"), ())
     assert table.members == {} and table.lost == {}

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 from modbot.agents import AgentId
 from modbot.agents.message import JSONValue
+from modbot.errors import ModbotError
 from modbot.mechatronic import names
 from modbot.mechatronic.resource import PROPERTY_REPORT
 from modbot.model import ModuleReport
@@ -85,7 +86,9 @@ class MemberTable:
             member.type = str(properties.get("type", ""))
             try:
                 member.report = ModuleReport.model_validate(properties.get(PROPERTY_REPORT))
-            except ValueError as error:
+            except (ValueError, ModbotError) as error:
+                # The model names what is wrong (`AssemblyError`); the module stays
+                # incomplete rather than ending the leader's membership behaviour.
                 _log.warning("%s: module %s sent a bad report: %s", self.owner, module_id, error)
                 member.report = None
         else:
