@@ -5,23 +5,46 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-dev
 BENCH_STAMP := $(VENV)/.installed-bench
+# pyproject.toml declares compatible ranges; constraints.txt is the exact set installed
+# here (every extra), so that `make test` on any machine runs what was tested.
+CONSTRAINTS := constraints.txt
+PIP := $(BIN)/python -m pip install -q --disable-pip-version-check -c $(CONSTRAINTS)
 
-.PHONY: demo test lint browser bench bench-quick clean
+.PHONY: demo test lint browser bench bench-quick lock dist-check clean
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml $(CONSTRAINTS)
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install -q --disable-pip-version-check -e '.[dev]'
+	$(PIP) -e '.[dev]'
 	@touch $(STAMP)
 
 $(BENCH_STAMP): $(STAMP)
-	$(BIN)/python -m pip install -q --disable-pip-version-check -e '.[dev,bench]'
+	$(PIP) -e '.[dev,bench]'
 	@touch $(BENCH_STAMP)
+
+# Re-resolve pyproject.toml's ranges (all extras) in a throwaway venv and write the exact
+# versions to constraints.txt, sorted, without modbot itself. Run it after changing a
+# dependency; the next `make test` installs the new set.
+lock:
+	@tmp=$$(mktemp -d) && trap 'rm -rf "$$tmp"' EXIT && \
+	$(PYTHON) -m venv "$$tmp/venv" && \
+	"$$tmp/venv/bin/python" -m pip install -q --disable-pip-version-check '.[dev,bench]' && \
+	{ echo "# The exact versions \`make test\` installs: \`make lock\` writes this file from"; \
+	  echo "# pyproject.toml's ranges (all extras). Do not edit by hand."; \
+	  "$$tmp/venv/bin/python" -m pip freeze --disable-pip-version-check --exclude modbot \
+	  | LC_ALL=C sort -f; } > "$$tmp/constraints.txt" && \
+	mv "$$tmp/constraints.txt" $(CONSTRAINTS) && echo "make: wrote $(CONSTRAINTS)"
+
+# What a user of the package gets: build the sdist and the wheel from a clean copy of the
+# tree, check their metadata names the licence, install the wheel into a fresh venv and
+# run the demo from there.
+dist-check: $(STAMP)
+	$(BIN)/python tools/dist_check.py --constraints $(CONSTRAINTS)
 
 demo: $(STAMP)
 	$(BIN)/modbot demo
 
 lint: $(STAMP)
-	$(BIN)/ruff check src tests bench
+	$(BIN)/ruff check src tests bench tools
 	$(BIN)/mypy
 
 # The browser tests drive Debian's Chromium (Playwright never downloads a browser here):

@@ -11,6 +11,7 @@ pay half a second for numba, pinocchio and the model's kernels.
 from __future__ import annotations
 
 import importlib
+from importlib.metadata import PackageNotFoundError, version
 from typing import TYPE_CHECKING, Any
 
 from modbot.errors import ModbotError
@@ -42,7 +43,12 @@ __all__ = [
     "load_catalogue",
     "recognise_structure",
 ]
-__version__ = "0.1.0"
+
+try:
+    # The one version source is pyproject.toml; an installed package carries it.
+    __version__ = version("modbot")
+except PackageNotFoundError:  # a source tree on sys.path that was never installed
+    __version__ = "0+unknown"
 
 _FROM_MODEL = frozenset(__all__) - {"ModbotError"}
 

@@ -14,6 +14,7 @@ import logging
 import sys
 from collections.abc import Sequence
 
+import modbot
 from modbot.errors import ModbotError
 
 # Subcommand modules under modbot.cli, in the order `modbot --help` lists them.
@@ -27,6 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="modbot",
         description="Plug-and-produce modular robot arms driven by mechatronic agents.",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {modbot.__version__}")
     parser.add_argument(
         "-v", "--verbose", action="count", default=0, help="more log output (-vv for debug)"
     )
