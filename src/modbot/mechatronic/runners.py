@@ -1,7 +1,7 @@
 """Who calls a module's control tick, and when: lock-step simulated time or a real-time thread.
 
 The tick code is the same in both (`modbot.mechatronic.module_loop.ModuleLoop.tick`); only
-its caller differs, as ARCHITECTURE.md §5 asks:
+its caller differs (docs/architecture.md, "Threads and clocks"):
 
 * `LockstepScheduler` — simulated time. The world is one more participant on the clock: at
   each control tick every module's tick runs in a fixed order (the order the modules

@@ -64,7 +64,7 @@ class PvaGains(Gains):
     def from_poles(
         cls, model: ThirdOrderModel, poles: tuple[complex, complex, complex]
     ) -> PvaGains:
-        """Place the closed-loop poles of the third-order model (Annex A.2).
+        """Place the closed-loop poles of the third-order model (thesis Annex A.2).
 
         Closed loop: s³ + (a2 + b0·ka)·s² + (a1 + b0·kv)·s + b0·kp; match it to Π(s − p_i).
         """

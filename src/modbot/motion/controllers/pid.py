@@ -1,4 +1,4 @@
-"""PID position control (Annex A.1): the industrial baseline.
+"""PID position control (thesis Annex A.1, docs/architecture.md): the industrial baseline.
 
 The derivative acts on the error through a first-order filter (a raw difference of a position
 quantised to 0.01 mm at 1 kHz is 10 mm/s steps of noise). The integral is clamped and frozen

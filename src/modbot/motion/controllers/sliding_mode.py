@@ -1,4 +1,4 @@
-"""Sliding-mode control with a boundary layer (Annex A.3, Fig. 3.16).
+"""Sliding-mode control with a boundary layer (thesis Annex A.3, Fig. 3.16; docs/architecture.md).
 
 The surface S = c3·ë + c2·ė + c1·e (e = q − qd) makes the error decay as ë + (c2/c3)·ė +
 (c1/c3)·e = 0 once S = 0. The law cancels the third-order model's dynamics and pushes S to
