@@ -12,6 +12,7 @@ from modbot.agents import (
     RequestRefused,
     RequestTimeout,
     SimulatedClock,
+    native_skill,
 )
 
 from .helpers import Calculator, simulate
@@ -185,3 +186,41 @@ def test_content_that_is_not_json_is_refused_at_send_time() -> None:
             await user.request("calc", "add", {"a": np.float64(1.0), "b": 2})
 
     simulate(body)
+
+
+class _Rejected(AgentError):
+    """A failure that carries data, as a robot's `TaskFailed` does."""
+
+    def __init__(self, message: str, details: dict[str, object]) -> None:
+        super().__init__(message)
+        self.details = details
+
+
+class _Picky(Agent):
+    @native_skill(doc="fails naming the items it rejects")
+    async def check(self, items: list[int]) -> None:
+        raise _Rejected(f"{len(items)} item(s) rejected", {"rejected": items, "limit": 3})
+
+
+def test_a_failure_with_details_reaches_the_initiator_as_protocol_error_details() -> None:
+    async def body(platform: Platform, clock: SimulatedClock) -> list[AgentError]:
+        await platform.add_agent(_Picky("picky"))
+        await platform.add_agent(Calculator("calc"))
+        user = await platform.add_agent(Agent("user"))
+        errors: list[AgentError] = []
+        for receiver, action, args in [
+            ("picky", "check", {"items": [4, 5]}),
+            ("calc", "divide", {"a": 1, "b": 0}),
+        ]:
+            try:
+                await user.request(receiver, action, args)
+            except AgentError as error:
+                errors.append(error)
+        return errors
+
+    detailed, plain = simulate(body)
+    assert isinstance(detailed, RequestFailed)
+    assert detailed.details == {"rejected": [4, 5], "limit": 3}
+    assert detailed.reason == "2 item(s) rejected"
+    assert isinstance(plain, RequestFailed) and plain.details == {}
+    assert plain.reason.startswith("ZeroDivisionError")

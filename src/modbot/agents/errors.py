@@ -6,6 +6,9 @@ the caller can act on it without reading a traceback.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
 from modbot.errors import ModbotError
 
 
@@ -41,16 +44,24 @@ class ProtocolError(AgentError):
     """An interaction protocol ended without the result the initiator asked for.
 
     Carries the receiver, the action and the reason so callers can log or branch on them
-    (empty when not known).
+    (empty when not known), and ``details``: whatever else the answer's content carried
+    next to its reason (e.g. the key points a robot rejected).
     """
 
     def __init__(
-        self, message: str, *, receiver: str = "", action: str = "", reason: str = ""
+        self,
+        message: str,
+        *,
+        receiver: str = "",
+        action: str = "",
+        reason: str = "",
+        details: Mapping[str, Any] | None = None,
     ) -> None:
         super().__init__(message)
         self.receiver = receiver
         self.action = action
         self.reason = reason
+        self.details: dict[str, Any] = dict(details or {})
 
 
 class RequestRefused(ProtocolError):

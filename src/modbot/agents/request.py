@@ -2,7 +2,9 @@
 
 Content convention: the request carries ``{"action": name, "args": {...}}``; ``inform``
 carries ``{"action": name, "result": value}`` (inform-result, or inform-done with a null
-result); ``refuse`` / ``failure`` / ``not-understood`` carry ``{"action", "reason"}``.
+result); ``refuse`` / ``failure`` / ``not-understood`` carry ``{"action", "reason"}``, and a
+failure from an error with a ``details`` dict its details next to them, which the initiator
+gets as `ProtocolError.details`.
 
 The responder answers a sync skill with ``inform`` at once and an async skill with
 ``agree`` and later ``inform`` or ``failure`` (FIPA lets a responder skip ``agree`` when it
@@ -29,6 +31,7 @@ from modbot.agents.errors import (
     SkillError,
 )
 from modbot.agents.message import AclMessage, JSONValue, Performative
+from modbot.errors import ModbotError
 
 if TYPE_CHECKING:
     from modbot.agents.agent import Agent
@@ -110,6 +113,7 @@ def _outcome(reply: AclMessage, target: AgentId, action: str) -> JSONValue:
     if act is Performative.INFORM:
         return content.get("result")
     reason = str(content.get("reason", reply.content))
+    details = {k: v for k, v in content.items() if k not in ("action", "reason")}
     error: type[ProtocolError] = {
         Performative.REFUSE: RequestRefused,
         Performative.FAILURE: RequestFailed,
@@ -120,6 +124,7 @@ def _outcome(reply: AclMessage, target: AgentId, action: str) -> JSONValue:
         receiver=target.name,
         action=action,
         reason=reason,
+        details=details,
     )
 
 
@@ -229,10 +234,18 @@ def _inform(agent: Agent, message: AclMessage, action: str, result: JSONValue) -
         _fail(agent, message, action, MessageError(f"result of skill {action}: {error}"))
 
 
+def failure_content(action: str, error: BaseException) -> dict[str, JSONValue]:
+    """The content of a ``failure`` for ``error``.
+
+    A `ModbotError` that carries a ``details`` dict (such as a robot's `TaskFailed`) sends
+    it along, with its message as the reason: failure data travels in the generic protocol.
+    """
+    details = getattr(error, "details", None)
+    if isinstance(error, ModbotError) and isinstance(details, dict):
+        return {**details, "action": action, "reason": str(error)}
+    return {"action": action, "reason": f"{type(error).__name__}: {error}"}
+
+
 def _fail(agent: Agent, message: AclMessage, action: str, error: BaseException) -> None:
     logger.info("%s: skill %s failed: %s: %s", agent.name, action, type(error).__name__, error)
-    agent.reply(
-        message,
-        Performative.FAILURE,
-        {"action": action, "reason": f"{type(error).__name__}: {error}"},
-    )
+    agent.reply(message, Performative.FAILURE, failure_content(action, error))

@@ -1,12 +1,11 @@
-"""FIPA Request for a robot's tasks, whose failures carry their reasons as data.
+"""FIPA Request for a robot's tasks: one task at a time, failures with their data.
 
-The generic responder of `modbot.agents` answers a failed skill with a one-line reason. A
-robot task that fails must say more, in a form a program can use: which key points lie
-outside the workspace (index, point, joint, module, excess) or which module was lost. So the
-leader claims the requests for its task skills with a behaviour and answers them here:
-``agree``, then ``inform`` {action, result} or ``failure`` {action, reason, **details}
-(`TaskFailed.details`). Callers that only read ``reason`` (the generic `Agent.request`)
-still get the one-line message; `request_task` returns the details too.
+A robot task that fails says more than a one-line reason, in a form a program can use:
+which key points lie outside the workspace (index, point, joint, module, excess) or which
+module was lost (`TaskFailed.details`). The generic protocol carries that
+(`modbot.agents.request.failure_content` → `ProtocolError.details`); what is left here is
+the leader's responder, which refuses a task while another runs, and `request_task`, which
+turns the answer into a `TaskOutcome` instead of an exception.
 """
 
 from __future__ import annotations
@@ -23,11 +22,14 @@ from modbot.agents import (
     AgentId,
     CyclicBehaviour,
     MessageTemplate,
+    NotUnderstood,
     Performative,
+    ProtocolError,
+    RequestRefused,
     RequestTimeout,
 )
 from modbot.agents.message import JSONValue, check_json_content
-from modbot.agents.request import PROTOCOL, parse_action
+from modbot.agents.request import PROTOCOL, failure_content, parse_action
 from modbot.errors import ModbotError
 from modbot.mechatronic.errors import TaskFailed
 
@@ -101,11 +103,7 @@ class TaskResponder(CyclicBehaviour):
             )
             raise
         except TaskFailed as error:
-            agent.reply(
-                message,
-                Performative.FAILURE,
-                {**error.details, "action": action, "reason": str(error)},
-            )
+            agent.reply(message, Performative.FAILURE, failure_content(action, error))
             return
         except ModbotError as error:
             agent.reply(message, Performative.FAILURE, {"action": action, "reason": str(error)})
@@ -144,46 +142,21 @@ async def request_task(
 
     Raises `RequestTimeout` when no final answer comes within ``timeout`` seconds.
     """
-    target = leader if isinstance(leader, AgentId) else AgentId(leader)
-    loop = agent.clock.loop
-    token = agent.new_token()
-    answer: asyncio.Future[AclMessage] = loop.create_future()
-
-    def on_reply(message: AclMessage) -> None:
-        if message.performative is not Performative.AGREE and not answer.done():
-            answer.set_result(message)
-
-    agent.expect_replies(token, on_reply)
-    agent.send(
-        AclMessage(
-            Performative.REQUEST,
-            agent.aid,
-            (target,),
-            {"action": action, "args": args if args is not None else {}},
-            protocol=PROTOCOL,
-            conversation_id=token,
-            reply_with=token,
-            reply_by=agent.clock.now() + timeout,
-        )
-    )
     try:
-        reply = await asyncio.wait_for(answer, timeout)
-    except TimeoutError:
-        raise RequestTimeout(
-            f"task {action!r} at {target}: no answer within {timeout} s",
-            receiver=target.name,
-            action=action,
-            reason="timeout",
-        ) from None
-    finally:
-        agent.forget_replies(token)
-    content = reply.content if isinstance(reply.content, dict) else {}
-    if reply.performative is Performative.INFORM:
-        return TaskOutcome(True, content.get("result"), performative="inform")
-    details = {k: v for k, v in content.items() if k not in ("action", "reason")}
-    return TaskOutcome(
-        False,
-        reason=str(content.get("reason", reply.content)),
-        details=details,
-        performative=reply.performative.value,
-    )
+        result = await agent.request(leader, action, args, timeout=timeout)
+    except RequestTimeout:
+        raise
+    except ProtocolError as error:
+        return TaskOutcome(
+            False,
+            reason=error.reason,
+            details=error.details,
+            performative=_PERFORMATIVES.get(type(error), Performative.FAILURE).value,
+        )
+    return TaskOutcome(True, result, performative="inform")
+
+
+_PERFORMATIVES: dict[type[ProtocolError], Performative] = {
+    RequestRefused: Performative.REFUSE,
+    NotUnderstood: Performative.NOT_UNDERSTOOD,
+}
