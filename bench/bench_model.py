@@ -23,7 +23,9 @@ import numpy as np
 import pinocchio as pin
 
 import modbot
+from modbot.model import Robot
 from modbot.model.examples import example_path
+from modbot.model.ik import IKResult
 from modbot.model.transforms import rotation_angle
 
 POSITION_TOLERANCE = 1e-5  # m
@@ -144,7 +146,10 @@ def closed_form_section(count: int, rng: np.random.Generator) -> dict[str, Any]:
         robot = modbot.load(example_path(example))
         low, high = robot.joint_limits[:, 0], robot.joint_limits[:, 1]
         points = [robot.fk(q)[:3, 3] for q in rng.uniform(low, high, (count, robot.n))]
-        times, answers = timed(lambda p, r=robot: r.ik(p, method="closed_form"), points)
+        def closed_form(p: np.ndarray, r: Robot = robot) -> IKResult:
+            return r.ik(p, method="closed_form")
+
+        times, answers = timed(closed_form, points)
         assert all(a.converged for a in answers)
         results[example] = stats(times)
     return results

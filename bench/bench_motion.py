@@ -41,7 +41,13 @@ from scipy.interpolate import CubicSpline
 
 from modbot.cli import main as modbot_main
 from modbot.model import load
-from modbot.motion import JointMeasurement, plan_trajectory, simulate_plan, table_5_2_literal
+from modbot.motion import (
+    JointController,
+    JointMeasurement,
+    plan_trajectory,
+    simulate_plan,
+    table_5_2_literal,
+)
 from modbot.motion.joint_models import make_controllers
 from modbot.motion.keypoints import parse_key_points_csv
 from modbot.world import SimulatedWorld
@@ -117,16 +123,16 @@ def controller_costs(robot: Any, plan: Any, count: int) -> dict[str, Any]:
     for kind in ("pid", "pva", "smc", "ct"):
         controller = make_controllers(robot, kind)[joint]
         controller.reset(measurements[0].position)
-        times = time_calls(
-            lambda k, c=controller: c.step(references[k], measurements[k], dt), ticks
-        )
+        def step(k: int, c: JointController = controller) -> float:
+            return c.step(references[k], measurements[k], dt)
+
+        times = time_calls(step, ticks)
         figures[kind] = {**stats(times), "ratio_to_anchor": float(np.median(times)) / anchor_median}
-        tick_times = time_calls(
-            lambda k, c=controller: c.step(
-                trajectory.evaluate(record.time[k] - result.trajectory_start_s), measurements[k], dt
-            ),
-            ticks,
-        )
+        def tick(k: int, c: JointController = controller) -> float:
+            reference = trajectory.evaluate(record.time[k] - result.trajectory_start_s)
+            return c.step(reference, measurements[k], dt)
+
+        tick_times = time_calls(tick, ticks)
         figures[kind]["with_trajectory_evaluation"] = stats(tick_times)
     return figures
 
