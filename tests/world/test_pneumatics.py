@@ -203,3 +203,12 @@ def test_rotary_variant_gives_torque_displacement_times_pressure() -> None:
     assert log[-1, 1] == pytest.approx(math.pi / 2)
     assert bench.force == pytest.approx(displacement * spec.supply_pressure_pa, rel=1e-3)
     assert log[:, 2].max() > 1.0  # it did swing, rad/s
+
+
+def test_the_compiled_flow_law_uses_the_shared_air_constants() -> None:
+    """world/kernel.py compiles modbot.model.air into numba's cache; a stale cache shows here."""
+    from modbot.model import air
+
+    conductance, critical_ratio, upstream = 1.0e-8, 0.3, 6.0e5
+    choked = iso6358_flow(conductance, critical_ratio, upstream, air.ATMOSPHERE)
+    assert choked == pytest.approx(conductance * air.ISO_REFERENCE_DENSITY * upstream, rel=1e-12)

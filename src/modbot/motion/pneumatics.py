@@ -17,12 +17,8 @@ from dataclasses import dataclass
 from scipy.optimize import brentq
 
 from modbot.model.actuator import ActuatorSpec
+from modbot.model.air import ATMOSPHERE, GAS_CONSTANT, ISO_REFERENCE_DENSITY, TEMPERATURE
 
-ATMOSPHERE_PA = 101_325.0
-GAS_CONSTANT_AIR = 287.05  # J/(kg·K)
-SUPPLY_TEMPERATURE_K = 293.15
-# ISO 6358 reference density (ANR: 20 °C, 100 kPa) that scales the sonic conductance C.
-REFERENCE_DENSITY = 1.185  # kg/m³
 # Spool opening over which the overlap compensation ramps through zero (0.02 V of 5 V).
 OVERLAP_RAMP_OPENING = 0.004
 
@@ -74,14 +70,14 @@ class PneumaticJointModel:
 
     @property
     def supply_absolute_pa(self) -> float:
-        return self.actuator.supply_pressure_pa + ATMOSPHERE_PA
+        return self.actuator.supply_pressure_pa + ATMOSPHERE
 
     def mass_flow_per_opening(self, upstream_abs: float, downstream_abs: float) -> float:
         """ISO 6358 mass flow (kg/s) through one fully open valve edge."""
         valve = self.actuator.valve
         return (
             valve.sonic_conductance_m3_per_s_pa
-            * REFERENCE_DENSITY
+            * ISO_REFERENCE_DENSITY
             * upstream_abs
             * iso6358_flow_factor(downstream_abs / upstream_abs, valve.critical_pressure_ratio)
         )
@@ -105,10 +101,10 @@ class PneumaticJointModel:
 
         def imbalance(p: float) -> float:
             return self.mass_flow_per_opening(supply, p) - self.mass_flow_per_opening(
-                p, ATMOSPHERE_PA
+                p, ATMOSPHERE
             )
 
-        return float(brentq(imbalance, ATMOSPHERE_PA * 1.0001, supply * 0.9999))
+        return float(brentq(imbalance, ATMOSPHERE * 1.0001, supply * 0.9999))
 
     def third_order(self) -> ThirdOrderModel:
         """Linearise at mid-stroke with both chambers at the balance pressure."""
@@ -116,8 +112,8 @@ class PneumaticJointModel:
         p0 = self.balance_pressure_abs()
         va, vb = self.volumes(0.5 * (self.lower + self.upper))
         fill = self.mass_flow_per_opening(self.supply_absolute_pa, p0)
-        vent = self.mass_flow_per_opening(p0, ATMOSPHERE_PA)
-        rt = GAS_CONSTANT_AIR * SUPPLY_TEMPERATURE_K
+        vent = self.mass_flow_per_opening(p0, ATMOSPHERE)
+        rt = GAS_CONSTANT * TEMPERATURE
         alpha_motion = a.polytropic_volume
         volts_full_open = a.valve.command_max_v - a.valve.command_centre_v
         # dΔp/dt per unit spool opening, one chamber filling while the other vents.
@@ -156,11 +152,11 @@ class PneumaticJointModel:
         """
         a = self.actuator
         valve = a.valve
-        pa = max(pressure_a_gauge + ATMOSPHERE_PA, ATMOSPHERE_PA)
-        pb = max(pressure_b_gauge + ATMOSPHERE_PA, ATMOSPHERE_PA)
+        pa = max(pressure_a_gauge + ATMOSPHERE, ATMOSPHERE)
+        pb = max(pressure_b_gauge + ATMOSPHERE, ATMOSPHERE)
         va, vb = self.volumes(position)
         area = self.area
-        rt = GAS_CONSTANT_AIR * SUPPLY_TEMPERATURE_K
+        rt = GAS_CONSTANT * TEMPERATURE
         alpha_motion = a.polytropic_volume
         motion = alpha_motion * area * area * velocity * (pa / va + pb / vb)
         needed = force_rate + motion  # = A·RT·(flow terms)·opening
@@ -168,11 +164,11 @@ class PneumaticJointModel:
         if needed >= 0.0:
             gain = (
                 a.polytropic_in * self.mass_flow_per_opening(supply, pa) / va
-                + a.polytropic_out * self.mass_flow_per_opening(pb, ATMOSPHERE_PA) / vb
+                + a.polytropic_out * self.mass_flow_per_opening(pb, ATMOSPHERE) / vb
             )
         else:
             gain = (
-                a.polytropic_out * self.mass_flow_per_opening(pa, ATMOSPHERE_PA) / va
+                a.polytropic_out * self.mass_flow_per_opening(pa, ATMOSPHERE) / va
                 + a.polytropic_in * self.mass_flow_per_opening(supply, pb) / vb
             )
         gain *= area * rt

@@ -53,14 +53,9 @@ import math
 import numpy as np
 from numba import njit
 
-GAS_CONSTANT = 287.05
-"""Specific gas constant of dry air, J/(kg·K)."""
-TEMPERATURE = 293.15
-"""Supply and chamber temperature, K (chambers treated as isothermal for the flow law)."""
-ATMOSPHERE = 101_325.0
-"""Absolute pressure of the exhaust, Pa."""
-ISO_REFERENCE_DENSITY = 1.185
-"""ρ0 of ISO 6358 / ISO 8778 (20 °C, 100 kPa, 65 % RH), kg/m³."""
+# The air both pneumatic models assume (the controller's model shares them).
+from modbot.model.air import ATMOSPHERE, GAS_CONSTANT, ISO_REFERENCE_DENSITY, TEMPERATURE
+
 LAMINAR_RATIO = 0.999
 """Pressure ratio above which ISO 6358-1:2013 makes the flow linear in Δp."""
 MIN_PRESSURE = 1_000.0
