@@ -10,7 +10,7 @@ BENCH_STAMP := $(VENV)/.installed-bench
 CONSTRAINTS := constraints.txt
 PIP := $(BIN)/python -m pip install -q --disable-pip-version-check -c $(CONSTRAINTS)
 
-.PHONY: demo test lint browser bench bench-quick lock dist-check clean
+.PHONY: demo test lint lint-js browser bench bench-quick lock dist-check clean
 
 $(STAMP): pyproject.toml $(CONSTRAINTS)
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -43,9 +43,18 @@ dist-check: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/modbot demo
 
-lint: $(STAMP)
+lint: $(STAMP) lint-js
 	$(BIN)/ruff check src tests bench tools
 	$(BIN)/mypy
+
+# The dashboard's front end (ES modules, no build step): a syntax check of every file with
+# Node, which needs no package; skipped with a note where Node is missing.
+JS := $(wildcard src/modbot/ui/static/js/*.js)
+lint-js:
+	@if command -v node >/dev/null; then \
+		for f in $(JS); do node --experimental-default-type=module --check "$$f" || exit 1; done; \
+		echo "lint-js: $(words $(JS)) files parse"; \
+	else echo "lint-js: node not found, front-end syntax check skipped"; fi
 
 # The browser tests drive Debian's Chromium (Playwright never downloads a browser here):
 # installed with apt-get when missing and we are root, else the tests say what is missing.
