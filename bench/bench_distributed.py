@@ -45,6 +45,7 @@ from modbot.model import load
 from modbot.motion import plan_trajectory, simulate_plan
 from modbot.motion.joint_models import make_controllers
 from modbot.motion.keypoints import parse_key_points_csv
+from modbot.runtime.busy_load import BusyLoad
 from modbot.runtime.launcher import ProcessGroup
 from modbot.runtime.leader_host import LeaderHostOptions, start_leader_host
 from modbot.runtime.module_host import ModuleHostOptions, start_module_host
@@ -204,7 +205,7 @@ def run_distributed(reconfigurations: int) -> dict[str, Any]:
 
 
 #: Busy-loop processes of the loaded lock-step run, and their bound (s).
-BUSY_LOOPS = 2
+BUSY_LOOPS_PER_CORE = 1
 BUSY_LIMIT_S = 600
 
 
@@ -258,15 +259,9 @@ def run_lockstep(points: Path, *, loaded: bool) -> dict[str, Any]:
         leader.wait_for("configured as", 60)
         figures = {"idle": _replay_figures(_follow(endpoint, "lockstep", points, 900), points)}
         if loaded:
-            busy = [subprocess.Popen(["timeout", str(BUSY_LIMIT_S), sys.executable, "-c",
-                                      "while True: pass"]) for _ in range(BUSY_LOOPS)]  # fmt: skip
-            try:
+            with BusyLoad(per_core=BUSY_LOOPS_PER_CORE, max_s=BUSY_LIMIT_S):
                 report = _follow(endpoint, "lockstep", points, 900)
                 figures["loaded"] = _replay_figures(report, points)
-            finally:
-                for process in busy:
-                    process.kill()
-                    process.wait(5)
         return figures
     finally:
         group.close()

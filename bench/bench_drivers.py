@@ -48,6 +48,7 @@ from modbot.drivers import SimDriver
 from modbot.drivers import spi_frames as frames
 from modbot.drivers.codes import ConverterScales
 from modbot.drivers.hardware_file import Devices, build_driver, load_hardware_file
+from modbot.drivers.modbus import ModbusDriver
 from modbot.mechatronic.periodic import PeriodicLoop
 from modbot.model import load
 from modbot.runtime.launcher import ProcessGroup
@@ -250,6 +251,7 @@ def bench_modbus(count: int, rate_seconds: float) -> dict[str, Any]:
 
     with _coupler(sim, port):
         driver = build_driver(hardware, "z", sim.robot.modules[0].type)
+        assert isinstance(driver, ModbusDriver)
         bare = ModbusTcpClient("127.0.0.1", port=port, timeout=5.0, retries=1)
         bare.connect()
         try:

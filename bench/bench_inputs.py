@@ -14,6 +14,7 @@ cost stays linear. Also the workspace summary `modbot inspect` prints, for 12 an
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import statistics
@@ -80,8 +81,9 @@ def main() -> int:
         report["catalogue_warm_ms"] = statistics.median(repeat(modbot.load_catalogue, 50))
         for n in (10, 100, 1000):
             text = paths[n].read_text()
-            load = repeat(lambda n=n: modbot.load(paths[n]), repetitions[n])
-            parse = repeat(lambda text=text: tomllib.loads(text), repetitions[n])
+            path = paths[n]
+            load = repeat(functools.partial(modbot.load, path), repetitions[n])
+            parse = repeat(functools.partial(tomllib.loads, text), repetitions[n])
             report[f"load_{n}_ms"] = statistics.median(load)
             report[f"parse_{n}_ms"] = statistics.median(parse)
             report[f"load_over_parse_{n}"] = report[f"load_{n}_ms"] / report[f"parse_{n}_ms"]
@@ -92,7 +94,7 @@ def main() -> int:
         for n in (12, 24):
             robot = modbot.load(paths[n])
             report[f"inspect_{n}_ms"] = statistics.median(
-                repeat(lambda robot=robot: describe(robot), 3 if args.quick else 10)
+                repeat(functools.partial(describe, robot), 3 if args.quick else 10)
             )
     report["load_average_after"] = os.getloadavg()
     if args.json:

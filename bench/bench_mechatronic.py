@@ -156,7 +156,7 @@ def scale(robots: int, example: str = "arm_6dof") -> dict[str, float]:
 def behaviours() -> dict[str, Any]:
     """Initiative, autonomy, reactivity, and the case study variant, through the agents."""
     from modbot.agents import Agent
-    from modbot.mechatronic.controller import default_zero
+    from modbot.mechatronic.control_agent import default_zero
     from modbot.mechatronic.demo import variant_points
     from modbot.mechatronic.tasks import request_task
 

@@ -125,7 +125,7 @@ async def yellow_pages_row(size: int, repeats: int) -> dict[str, Any]:
     await platform.start()
     directory = await platform.add_agent(YellowPages("yp", area="line", max_lease=3600))
     assert isinstance(directory, YellowPages)
-    records = []
+    records: list[dict[str, Any]] = []
     for index in range(size):
         parameters = {"stroke_mm": 100 + index % 400, "kind": "linear"}
         area = f"line/robot{index % 20}"
@@ -146,16 +146,18 @@ async def yellow_pages_row(size: int, repeats: int) -> dict[str, Any]:
 
     row: dict[str, Any] = {}
     # The query (2.5 % match), then broader ones, then one area of 20.
-    for label, bound, area in [("stroke>=490", 490, None), ("stroke>=400", 400, None),
-                               ("stroke>=100 (all)", 100, None),
-                               ("stroke>=490 in one area", 490, "line/robot7")]:
+    queries: list[tuple[str, int, str | None]] = [
+        ("stroke>=490", 490, None), ("stroke>=400", 400, None),
+        ("stroke>=100 (all)", 100, None), ("stroke>=490 in one area", 490, "line/robot7"),
+    ]
+    for label, bound, within in queries:
         where = {"stroke_mm": {">=": bound}}
-        found = [r.agent.name for r in directory.find("move", where, area)]
-        if found != scan(bound, area):
+        found = [r.agent.name for r in directory.find("move", where, within)]
+        if found != scan(bound, within):
             raise SystemExit(f"yellow pages {size}: {label} differs from the plain scan")
         number = max(1, 20_000 // size)
-        row[label] = paired(partial(directory.find, "move", where, area),
-                            partial(scan, bound, area), number, repeats)
+        row[label] = paired(partial(directory.find, "move", where, within),
+                            partial(scan, bound, within), number, repeats)
         row[label]["matches"] = len(found)
     await platform.stop()
     return row

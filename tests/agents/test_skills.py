@@ -13,7 +13,7 @@ from modbot.agents import (
     SkillError,
     native_skill,
 )
-from modbot.agents.processes import CompositeSkill, DecisionSkill, skill_from_json
+from modbot.agents.composite_skills import CompositeSkill, DecisionSkill, skill_from_json
 from modbot.agents.yellow_pages import YellowPages
 
 from .helpers import simulate

@@ -1,4 +1,4 @@
-"""The seed's case study through the robot's agents, against the motion layer run directly."""
+"""The thesis's case study through the robot's agents, against the motion layer run directly."""
 
 from __future__ import annotations
 

@@ -1,11 +1,11 @@
-"""A module's own behaviours (seed §5.3): initiative, autonomy, reactivity — with numbers."""
+"""A module's own behaviours (thesis §5.3): initiative, autonomy, reactivity — with numbers."""
 
 from __future__ import annotations
 
 import pytest
 
 from modbot.agents import RequestRefused
-from modbot.mechatronic.controller import default_zero
+from modbot.mechatronic.control_agent import default_zero
 from modbot.mechatronic.names import control_agent_name
 from modbot.model import load_catalogue
 
@@ -113,7 +113,7 @@ def test_set_gains_changes_the_running_loop() -> None:
 
 
 def test_a_module_refuses_what_would_take_it_beyond_its_travel() -> None:
-    from modbot.mechatronic.controller import point_to_point
+    from modbot.mechatronic.control_agent import point_to_point
 
     cell = cell_of("cartesian_3dof")
 

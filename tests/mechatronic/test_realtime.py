@@ -8,7 +8,7 @@ import time
 import pytest
 
 from modbot.agents import Agent, WallClock, run_realtime
-from modbot.mechatronic.controller import default_zero
+from modbot.mechatronic.control_agent import default_zero
 from modbot.mechatronic.errors import MechatronicError
 from modbot.mechatronic.launch import start_cell
 from modbot.mechatronic.names import control_agent_name

@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass, field, replace
 
 from modbot.drivers import DriverFault, JointReading, SensorGap
-from modbot.mechatronic.controller import own_inertia, point_to_point
+from modbot.mechatronic.control_agent import own_inertia, point_to_point
 from modbot.mechatronic.hardware import GuardedDriver
 from modbot.mechatronic.module_loop import LoopCommand, ModuleLoop
 from modbot.mechatronic.supervision import STOPS, Supervisor, Travel

@@ -1,4 +1,4 @@
-"""The seed's Cartesian case study (Fig. 3.2, Tables 4.2 and 4.3, eq. 4.1–4.4) comes out exactly."""
+"""The thesis's Cartesian case study (Fig. 3.2, Tables 4.2, 4.3, eq. 4.1–4.4) comes out exactly."""
 
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ def test_recognised_as_cartesian_with_the_seeds_dh_table(cartesian: modbot.Robot
 
 
 def test_each_link_matrix_is_eq_4_1(cartesian: modbot.Robot) -> None:
-    # Eq. 4.1 written out by the seed: [[0,0,1,0],[1,0,0,0],[0,1,0,d],[0,0,0,1]].
+    # Eq. 4.1 written out by the thesis: [[0,0,1,0],[1,0,0,0],[0,1,0,d],[0,0,0,1]].
     d = 0.123
     expected = np.array([[0, 0, 1, 0], [1, 0, 0, 0], [0, 1, 0, d], [0, 0, 0, 1]], dtype=float)
     for row in cartesian.dh:

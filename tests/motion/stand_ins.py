@@ -1,6 +1,6 @@
 """Stand-ins the motion tests share: a DGPIL-32-like actuator and a small Cartesian robot.
 
-The stand-in robot is the seed's Cartesian PPP arm written out by hand (x = d2, y = d3,
+The stand-in robot is the thesis's Cartesian PPP arm written out by hand (x = d2, y = d3,
 z = d1, strokes 0–0.3 m, rigid-body dynamics of stacked carriages), so that the planner can
 be tested on its own; `test_case_study.py` runs the real model from `modbot.model`.
 """

@@ -1,4 +1,4 @@
-"""The seed's case study on the recognised robot and the simulated world (seed §5.2).
+"""The thesis's case study on the recognised robot and the simulated world (thesis §5.2).
 
 The world carries a 0.5 kg payload and 20 % more friction than the catalogue: the controllers,
 built from the recognised model, know neither.
@@ -37,9 +37,9 @@ def variant():  # type: ignore[no-untyped-def]
 
 
 def test_table_5_1_p4_is_rejected_on_every_joint(robot) -> None:  # type: ignore[no-untyped-def]
-    seed = table_5_1()
+    case = table_5_1()
     with pytest.raises(PointsOutsideWorkspaceError) as caught:
-        plan_trajectory(robot, seed.points, times=seed.times)
+        plan_trajectory(robot, case.points, times=case.times)
     rejected = caught.value.rejected
     assert {r.index for r in rejected} == {4}
     assert [r.module_id for r in rejected] == [m.id for m in robot.modules]
@@ -47,11 +47,11 @@ def test_table_5_1_p4_is_rejected_on_every_joint(robot) -> None:  # type: ignore
 
 
 def test_moving_only_p4_inside_leaves_a_spline_into_the_end_stop(robot) -> None:  # type: ignore[no-untyped-def]
-    seed = table_5_1()
-    points = seed.points.copy()
+    case = table_5_1()
+    points = case.points.copy()
     points[4] = (0.30, 0.30, 0.30)
     with pytest.raises(LimitViolationError, match="leaves its travel between key points"):
-        plan_trajectory(robot, points, times=seed.times)
+        plan_trajectory(robot, points, times=case.times)
 
 
 def run(robot, variant, kind: str):  # type: ignore[no-untyped-def]

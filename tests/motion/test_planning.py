@@ -71,7 +71,7 @@ def test_natural_spline_passes_the_points_with_zero_end_curvature(
         np.testing.assert_allclose(
             [v.acceleration for v in values], reference(t[1:-1], 2)[:, j], atol=1e-9
         )
-    # The seed's spline keeps the ends free of curvature, so it starts moving at once.
+    # The thesis's spline keeps the ends free of curvature, so it starts moving at once.
     _, _qd, _qdd = plan.evaluate(1e-9)
     assert np.all(np.abs(reference(0.0, 2)) < 1e-9)
     assert np.max(np.abs(reference(0.0, 1))) > 1e-3

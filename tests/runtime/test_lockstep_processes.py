@@ -3,19 +3,19 @@
 The same `modbot leader`, `modbot world ... --clock lockstep` and `modbot module` processes
 as in `test_distributed_robot.py`, and the same `modbot follow`: the trajectory phase of
 the case study must equal its in-process replay (`modbot.runtime.replay`) to 1e-9 m per
-joint — on the machine as it is, and while two busy-loop processes (bounded by `timeout`)
+joint — on the machine as it is, and while two busy-loop processes (`BusyLoad`, each bounded in time)
 load it on purpose. Tracking is asserted here, not in real time, because here it does not
 depend on the load.
 """
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+
+from modbot.runtime.busy_load import BusyLoad
 
 from .test_distributed_robot import (
     STARTUP_S,
@@ -28,7 +28,7 @@ from .test_distributed_robot import (
 
 LOCKSTEP_ROBOT = "step2"
 #: Busy-loop processes that load the machine on purpose, and their bound (s).
-BUSY_LOOPS = 2
+BUSY_LOOPS_PER_CORE = 1
 BUSY_LIMIT_S = 240
 
 
@@ -52,16 +52,6 @@ def test_lockstep_equals_its_replay_while_busy_loops_load_the_machine(
 ) -> None:
     points = tmp_path / "two_points.csv"
     points.write_text("x,y,z,t\n0.12,0.10,0.05,0\n0.20,0.22,0.15,1.5\n", encoding="utf-8")
-    busy = [
-        subprocess.Popen(
-            ["timeout", str(BUSY_LIMIT_S), sys.executable, "-c", "while True: pass"]
-        )
-        for _ in range(BUSY_LOOPS)
-    ]
-    try:
+    with BusyLoad(per_core=BUSY_LOOPS_PER_CORE, max_s=BUSY_LIMIT_S):
         report = _run_follow(lockstep_robot, name=LOCKSTEP_ROBOT, points=points)
-    finally:
-        for process in busy:
-            process.kill()
-            process.wait(5)
     _assert_equals_its_replay(report, points)

@@ -25,6 +25,7 @@ from modbot.agents.clock import (
     run_realtime,
     run_simulated,
 )
+from modbot.agents.composite_skills import CompositeSkill, DecisionSkill, skill_from_json
 from modbot.agents.contract_net import ContractNetResult
 from modbot.agents.distribution import AgentClassRegistry, AgentDescription, DistributionAgent
 from modbot.agents.errors import (
@@ -49,7 +50,6 @@ from modbot.agents.inprocess import InProcessNetwork, InProcessTransport
 from modbot.agents.lifecycle import AgentState
 from modbot.agents.message import AclMessage, Performative
 from modbot.agents.platform import Platform
-from modbot.agents.processes import CompositeSkill, DecisionSkill, skill_from_json
 from modbot.agents.skills import AtomicSkill, Skill, SkillSpec, native_skill
 from modbot.agents.subscription import Subscription
 from modbot.agents.tap import MessageTap

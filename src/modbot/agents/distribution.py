@@ -19,10 +19,10 @@ from typing import Any
 
 from modbot.agents.agent import Agent
 from modbot.agents.aid import AgentId, as_agent_id
+from modbot.agents.composite_skills import skill_from_json
 from modbot.agents.errors import AgentError, DistributionError, ProtocolError
 from modbot.agents.lifecycle import AgentState
 from modbot.agents.message import JSONValue, check_json_content
-from modbot.agents.processes import skill_from_json
 from modbot.agents.skills import native_skill
 
 logger = logging.getLogger(__name__)

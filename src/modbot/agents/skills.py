@@ -1,7 +1,7 @@
 """Skills (R-MAS-2): what an agent offers, described for the yellow pages, callable by request.
 
 `AtomicSkill` wraps a native Python callable of an agent (``move(y)``, ``read_pressure()``).
-Composite and decision skills, built from other skills, live in `modbot.agents.processes`.
+Composite and decision skills, built from other skills, live in `modbot.agents.composite_skills`.
 Every skill has a `SkillSpec` (name, descriptive parameters that yellow-pages searches can
 constrain, named inputs, a doc line) and a JSON form.
 
@@ -127,7 +127,7 @@ class Skill(ABC):
 
     @abstractmethod
     def to_json(self) -> dict[str, JSONValue]:
-        """The serialized form (see `modbot.agents.processes.skill_from_json`)."""
+        """The serialized form (see `modbot.agents.composite_skills.skill_from_json`)."""
 
 
 class AtomicSkill(Skill):

@@ -1,4 +1,4 @@
-"""The communication layer under a `Platform` (the seed's two-layer rule).
+"""The communication layer under a `Platform` (the thesis's two-layer rule).
 
 Agents never touch a transport: they send ACL messages through their platform, which
 delivers to local agents itself and hands the rest to its transport. A transport moves

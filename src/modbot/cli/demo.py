@@ -1,4 +1,4 @@
-"""`modbot demo`: the seed's case study end to end, through the robot's agents.
+"""`modbot demo`: the thesis's case study end to end, through the robot's agents.
 
 Everything runs in one process on simulated time: the modules of the Cartesian example
 (Fig. 3.2) start and register, the coalition leader recognises the robot (chain, DH table,
@@ -25,7 +25,7 @@ def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
         "demo",
         help="run the case study through the robot's agents (simulated time)",
-        description="Start the modules' agents and the coalition leader of the seed's "
+        description="Start the modules' agents and the coalition leader of the thesis's "
         "Cartesian robot, let it recognise itself, check Table 5.1 (P4 is refused), run the "
         "variant and report the tracking per joint, with figures and a telemetry record.",
     )
@@ -77,7 +77,7 @@ def _print(report: dict[str, Any]) -> None:
     from modbot.motion.keypoints import table_5_1
 
     print(
-        f"modbot demo: the seed's Cartesian case study through its agents "
+        f"modbot demo: the thesis's Cartesian case study through its agents "
         f"(seed {report['seed']}, simulated time)\n"
     )
     modules = [part["id"] for part in report["chain"] if part["part"] == "module"]

@@ -1,6 +1,6 @@
 """`modbot follow`: ask a running robot (`modbot leader` + modules + world) to follow key points.
 
-The key points come from a CSV with columns x, y, z, t (default: the seed's Table 5.1). The
+The key points come from a CSV with columns x, y, z, t (default: the thesis's Table 5.1). The
 command waits for the robot to be ready, submits the task and prints the per-joint tracking
 results the modules measured (``--json``: one object, with ``joints`` as in
 ``modbot simulate --json``). Exit status 0 when the task succeeded, 2 with the reasons when

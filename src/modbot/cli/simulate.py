@@ -1,6 +1,6 @@
 """`modbot simulate FILE`: plan a key-point trajectory and run it on the simulated robot.
 
-The case study of the seed (§5.2), measured: the key points (the seed's Table 5.1 unless
+The case study of the thesis (§5.2), measured: the key points (the thesis's Table 5.1 unless
 `--points` gives a CSV with columns x, y, z, t) are validated against the workspace; if any
 is outside, the run refuses and exits 2 listing every rejected point (index, point, joint,
 excess), unless `--skip-rejected` asks to run the remaining points. The plan is then run in
@@ -29,7 +29,7 @@ def register(subparsers: Any) -> None:
         "simulate",
         help="plan a trajectory through key points and run it on the simulated robot",
         description="Validate key points, plan splines, run them in simulated time with one "
-        "controller per joint and report tracking errors per joint (seed §5.2).",
+        "controller per joint and report tracking errors per joint (thesis §5.2).",
     )
     parser.add_argument("file", help="assembly TOML file (e.g. examples/cartesian_3dof.toml)")
     parser.add_argument(
@@ -40,7 +40,7 @@ def register(subparsers: Any) -> None:
         "--spline",
         choices=("natural", "clamped"),
         default="clamped",
-        help="natural (the seed's, leaves a start/end velocity) or clamped "
+        help="natural (the thesis's, leaves a start/end velocity) or clamped "
         "(rest to rest, the default)",
     )
     parser.add_argument(

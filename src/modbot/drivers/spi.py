@@ -1,6 +1,6 @@
 """The module's own link: the Raspberry Pi's driver of the PIC microcontroller over SPI.
 
-The seed's module has a Pi (agents, 1 kHz loop) and a PIC18F4580 that reads the sensors and
+The thesis's module has a Pi (agents, 1 kHz loop) and a PIC18F4580 that reads the sensors and
 drives the valve's DAC; they talk over SPI. `SpiDriver` is the Pi side of the frame
 protocol of `modbot.drivers.spi_frames`, on the ``spidev`` package's ``xfer2`` call — or on
 anything with that call, such as the microcontroller emulator of `modbot.world.devices`.

@@ -1,6 +1,6 @@
 """The robot's agents: mechatronic modules that self-configure into a robot and run it.
 
-Per module a `ResourceAgent` (its hardware as atomic skills) and a `ModuleController` (its
+Per module a `ResourceAgent` (its hardware as atomic skills) and a `ControlAgent` (its
 1 kHz control loop, lock-step or real-time); per robot a `CoalitionLeader` (structure
 recognition, composite skills, tasks); `SimulatedCell` stands in for the physical bench,
 `start_cell` runs a whole robot in one process, `run_demo` is the case study. The names the
@@ -26,7 +26,7 @@ _EXPORTS = {
     "LoopRunner": "runners",
     "MechatronicError": "errors",
     "ModuleAgents": "launch",
-    "ModuleController": "controller",
+    "ControlAgent": "control_agent",
     "ModuleLoop": "module_loop",
     "PeriodicLoop": "periodic",
     "PortSensing": "hardware",

@@ -1,4 +1,4 @@
-"""The seed's case study end to end, through the robot's agents (what `modbot demo` runs).
+"""The thesis's case study end to end, through the robot's agents (what `modbot demo` runs).
 
 Modules start and register, the leader recognises the robot (chain, DH table), the Table 5.1
 key points are submitted and refused for P4, the runnable variant (P4 moved inside the

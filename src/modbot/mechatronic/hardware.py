@@ -7,7 +7,7 @@ no control law can open the valve again until the latch is released. The guard a
 control law; it only refuses what a stopped module must not do.
 
 `PortSensing` is what hardware that senses its ports offers (the orientation pins and the
-neighbour ids of the seed's auxiliary modules): the current `ModuleReport` and a way to be
+neighbour ids of the thesis's auxiliary modules): the current `ModuleReport` and a way to be
 told when it changes (a module plugged in or pulled out next to this one).
 """
 

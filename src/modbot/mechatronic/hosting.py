@@ -1,6 +1,6 @@
 """A module's agents started by its host's distribution agent, from serialized descriptions.
 
-The seed starts only a distribution agent on each module's computer (R-MAS-4); a generator
+The thesis starts only a distribution agent on each module's computer (R-MAS-4); a generator
 elsewhere sends it the module's agents as descriptions (class name + JSON parameters) and it
 instantiates them. What cannot travel as JSON — the hardware driver and the loop runner —
 belongs to the host: `module_agent_registry` binds them, so a description names only the
@@ -15,14 +15,14 @@ from typing import Any
 from modbot.agents.distribution import AgentClassRegistry, AgentDescription
 from modbot.drivers import Driver
 from modbot.mechatronic import names
-from modbot.mechatronic.controller import ModuleController
+from modbot.mechatronic.control_agent import ControlAgent
 from modbot.mechatronic.errors import ModuleError
 from modbot.mechatronic.resource import ResourceAgent
 from modbot.mechatronic.runners import LoopRunner
 from modbot.model import Catalogue, ModuleReport
 
 RESOURCE_CLASS = "ResourceAgent"
-CONTROLLER_CLASS = "ModuleController"
+CONTROLLER_CLASS = "ControlAgent"
 
 
 def _check_name(name: str, expected: str) -> None:
@@ -71,7 +71,7 @@ def module_agent_registry(
                 catalogue=catalogue,
             )
 
-    class HostedModuleController(ModuleController):
+    class HostedControlAgent(ControlAgent):
         def __init__(
             self,
             name: str,
@@ -98,7 +98,7 @@ def module_agent_registry(
             )
 
     return AgentClassRegistry(
-        {RESOURCE_CLASS: HostedResourceAgent, CONTROLLER_CLASS: HostedModuleController}
+        {RESOURCE_CLASS: HostedResourceAgent, CONTROLLER_CLASS: HostedControlAgent}
     )
 
 

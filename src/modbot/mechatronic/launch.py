@@ -21,7 +21,7 @@ from modbot.agents.yellow_pages import YellowPages
 from modbot.drivers import Driver
 from modbot.mechatronic import names
 from modbot.mechatronic.cell import SimulatedCell
-from modbot.mechatronic.controller import ModuleController
+from modbot.mechatronic.control_agent import ControlAgent
 from modbot.mechatronic.errors import MechatronicError
 from modbot.mechatronic.leader import CoalitionLeader
 from modbot.mechatronic.periodic import PeriodicLoop
@@ -38,7 +38,7 @@ class ModuleAgents:
     module_id: str
     platform: Platform
     resource: ResourceAgent
-    controller: ModuleController
+    controller: ControlAgent
 
 
 @dataclass
@@ -97,7 +97,7 @@ class CellHandle:
             catalogue=self.cell.catalogue,
         )
         await platform.add_agent(resource)
-        controller = ModuleController(
+        controller = ControlAgent(
             module_id,
             self.runner(),
             robot=self.robot,

@@ -52,7 +52,7 @@ def resource_agent_name(module_id: str, robot: str = DEFAULT_ROBOT) -> str:
 
 
 def control_agent_name(module_id: str, robot: str = DEFAULT_ROBOT) -> str:
-    """``M1.control@robot1``: the module's cognitive agent running its control loop."""
+    """``M1.control@robot1``: the control agent, running the module's loop."""
     return f"{check_name(module_id, 'module id')}.control@{check_name(robot, 'robot')}"
 
 

@@ -1,7 +1,7 @@
 """The standard Denavit–Hartenberg table, derived from the composed joint frames.
 
 The kinematic model is the chain of fixed frames and joint motions (see `links`); the DH table
-is a report derived from it, as the seed asks (§3.2): θ, d, a, α per link with
+is a report derived from it, as the thesis asks (§3.2): θ, d, a, α per link with
 A_i = Rz(θ_i)·Tz(d_i)·Tx(a_i)·Rx(α_i), plus a fixed base transform (robot base frame → DH
 frame 0) and tool transform (DH frame n → tool) where the chain needs them.
 

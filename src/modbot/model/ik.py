@@ -2,7 +2,7 @@
 
 `auto` uses the closed form where the geometry has one (Cartesian, cylindrical, SCARA; for
 position targets, or pose targets whose orientation the robot can hold) and otherwise damped
-least squares with restarts. `newton` is the seed's Newton–Raphson with the pseudo-inverse
+least squares with restarts. `newton` is the thesis's Newton–Raphson with the pseudo-inverse
 (Fig. 4.8), `dls` damped least squares. Joint limits are always respected. A target no
 solution reaches raises `UnreachableError`, saying how far it is from what the robot reaches.
 """

@@ -297,7 +297,7 @@ def solve(placements, kinds, tool, target, position_only, first, starts, lower, 
           tolerance, rotation_tolerance, max_iterations, method):
     """Iterate from each start in turn until one converges within the joint limits.
 
-    NEWTON is the seed's Newton–Raphson step q ← q + pinv(J)·e; DLS is damped least squares
+    NEWTON is the thesis's Newton–Raphson step q ← q + pinv(J)·e; DLS is damped least squares
     with the error-dependent damping of Sugihara (2011), robust near singularities. Steps
     are not clipped at first (clipping stalls the iteration against a limit); a converged
     solution is folded into the joint ranges (whole turns for revolute joints) and accepted

@@ -164,7 +164,7 @@ class Robot:
         """Joint values reaching a point (3,) or pose (4, 4) within the joint limits.
 
         ``method``: "auto" (closed form where the geometry has one, else "dls"),
-        "closed_form", "newton" (pseudo-inverse Newton–Raphson, the seed's) or "dls"
+        "closed_form", "newton" (pseudo-inverse Newton–Raphson, the thesis's) or "dls"
         (damped least squares). ``tol`` is in m, ``rotation_tol`` in rad. An unreachable
         target raises `UnreachableError` saying how far off it is; with ``strict=False``
         the best attempt is returned with ``converged=False`` instead. Tolerances are

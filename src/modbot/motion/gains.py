@@ -113,7 +113,7 @@ class SlidingModeGains(Gains):
 
 
 class ComputedTorqueGains(Gains):
-    """Slotine–Li with friction compensation and an inner force loop (seed eq. 4.12, Table 5.2).
+    """Slotine–Li with friction compensation and an inner force loop (thesis eq. 4.12, Table 5.2).
 
     kd (N·s/m) weighs the sliding variable s = q̃̇ + λ·q̃, lam (1/s) sets how fast q̃ decays
     on s = 0, ka (1/s) is the force loop's bandwidth: d(f − fd)/dt = −ka·(f − fd).

@@ -2,7 +2,7 @@
 
 Parsing takes the text (reading the file is the caller's I/O), so that a bad table is reported
 by line and column: a user fixing a 50-row file needs to know which cell is wrong.
-The seed's own case study (Table 5.1) ships here as data, because it is what `modbot simulate`
+The thesis's own case study (Table 5.1) ships here as data, because it is what `modbot simulate`
 runs when no file is given.
 """
 
@@ -22,7 +22,7 @@ COLUMNS = ("x", "y", "z", "t")
 # The longest cell a number may take: 64 characters hold any float with all its digits.
 MAX_CELL_CHARS = 64
 
-# Table 5.1 (seed §5.2.1), metres, and its knot times, seconds. P4 is outside the 0.3 m strokes.
+# Table 5.1 (thesis §5.2.1), metres, and its knot times, seconds. P4 is outside the 0.3 m strokes.
 TABLE_5_1_POINTS = (
     (0.12, 0.1, 0.0),
     (0.0942, 0.098, 0.0567),
@@ -48,7 +48,7 @@ class KeyPoints:
 
 
 def table_5_1() -> KeyPoints:
-    return KeyPoints(np.array(TABLE_5_1_POINTS), np.array(TABLE_5_1_TIMES), "seed Table 5.1")
+    return KeyPoints(np.array(TABLE_5_1_POINTS), np.array(TABLE_5_1_TIMES), "thesis Table 5.1")
 
 
 def parse_key_points_csv(text: str, source: str) -> KeyPoints:

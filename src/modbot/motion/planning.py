@@ -1,6 +1,6 @@
 """Trajectories through key points (R-TRAJ-1..3): validate, solve IK, spline, check limits.
 
-The seed's procedure (Fig. 5.3): key points and the times between them → validate every point
+The thesis's procedure (Fig. 5.3): key points and the times between them → validate every point
 against the workspace → inverse kinematics of every point → one cubic spline per joint on the
 common knots, so that all joints start and end together. On top of it this module checks the
 splines against what the modules can do (speed, and force — acceleration is bounded through
@@ -365,7 +365,7 @@ def plan_trajectory(
 
     `points` are Cartesian effector positions (or joint vectors with `space="joint"`); give
     either `times` (one per point) or `durations` (one per segment). `spline="natural"` is the
-    seed's choice (zero second derivative at the ends, which leaves a non-zero start and end
+    thesis's choice (zero second derivative at the ends, which leaves a non-zero start and end
     velocity); `"clamped"` starts and ends at rest. A point outside the workspace raises
     `PointsOutsideWorkspaceError` listing every such point; a spline that leaves a joint's
     travel between points raises `LimitViolationError`; so does one that asks a module for

@@ -1,4 +1,4 @@
-"""Figures of a planned and simulated trajectory, per joint, like the seed's Figs. 5.5–5.10.
+"""Figures of a planned and simulated trajectory, per joint, like the thesis's Figs. 5.5–5.10.
 
 Built as `matplotlib.figure.Figure` objects (no pyplot, so no global figure state and no
 display needed); the caller decides where to save them.
@@ -21,7 +21,7 @@ def _unit(plan: TrajectoryPlan, joint: int) -> tuple[float, str]:
 
 
 def planned_position_figure(plan: TrajectoryPlan, joint: int, label: str) -> Figure:
-    """The planned position of one joint over time, key points marked (seed Figs. 5.5–5.7)."""
+    """The planned position of one joint over time, key points marked (thesis Figs. 5.5–5.7)."""
     scale, unit = _unit(plan, joint)
     table = plan.table(1000.0)
     figure = Figure(figsize=(7.0, 3.6), layout="constrained")
@@ -41,7 +41,7 @@ def planned_position_figure(plan: TrajectoryPlan, joint: int, label: str) -> Fig
 def tracking_figure(
     plan: TrajectoryPlan, result: SimulationResult, joint: int, label: str, controller: str
 ) -> Figure:
-    """Reference against simulated position, and the tracking error (seed Figs. 5.8–5.10)."""
+    """Reference against simulated position, and the tracking error (thesis Figs. 5.8–5.10)."""
     scale, unit = _unit(plan, joint)
     record = result.record
     time = record.time - result.trajectory_start_s

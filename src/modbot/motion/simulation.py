@@ -1,6 +1,6 @@
 """Run a planned trajectory on a world with one controller per joint, and measure the result.
 
-This is the case study's experiment (seed §5.2.2) made measurable: the robot rests at the
+This is the case study's experiment (thesis §5.2.2) made measurable: the robot rests at the
 first key point with every loop already holding it (`lead_s`), follows the plan, then holds
 the last point while it settles (`settle_s`). Tracking errors are taken on the world's TRUE
 joint positions against the reference, not on the quantised readings the controllers see.

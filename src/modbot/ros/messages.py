@@ -34,7 +34,7 @@ from rosbags.interfaces import (
 from rosbags.typesys import Stores, get_typestore
 
 from modbot.mechatronic.telemetry import RobotStatus, TelemetrySample
-from modbot.motion.pneumatics import ATMOSPHERE_PA
+from modbot.model.air import ATMOSPHERE
 from modbot.ros.mapping import RobotMapping, StatusEvents, ToolFrames, Transform, loop_event
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
@@ -149,7 +149,7 @@ class MessageBuilder:
         ]
         for chamber, gauge in (("a", sample.pressure_a), ("b", sample.pressure_b)):
             out.append(Stamped(pressure_topic(sample.module_id, chamber), FLUID_PRESSURE, ns,
-                               self._pressure(header=header, fluid_pressure=gauge + ATMOSPHERE_PA,
+                               self._pressure(header=header, fluid_pressure=gauge + ATMOSPHERE,
                                               variance=0.0)))
         out.append(Stamped(valve_topic(sample.module_id), FLOAT64, ns,
                            self._float(data=sample.valve_v)))

@@ -1,6 +1,6 @@
 """The generator of a module's serialized agents, and the classes a module host allows.
 
-The seed's start-up needs only a distribution agent on each module's computer and "a
+The thesis's start-up needs only a distribution agent on each module's computer and "a
 generator of the serialized agents": from what the module senses (its port report and its
 catalogue type, as the world serves them) it writes the two `AgentDescription`s — the
 resource agent and the module controller — that the distribution agent instantiates. The
@@ -17,7 +17,7 @@ from modbot.agents.distribution import AgentClassRegistry, AgentDescription
 from modbot.agents.message import JSONValue
 from modbot.mechatronic import names
 from modbot.runtime.errors import RuntimeSetupError
-from modbot.runtime.hosted_agents import HostedModuleController, HostedResourceAgent
+from modbot.runtime.hosted_agents import HostedControlAgent, HostedResourceAgent
 
 RESOURCE_CLASS = "modbot.resource-agent"
 CONTROLLER_CLASS = "modbot.module-controller"
@@ -26,7 +26,7 @@ CONTROLLER_CLASS = "modbot.module-controller"
 def module_host_registry() -> AgentClassRegistry:
     """The agent classes a module's computer may instantiate (and nothing else)."""
     return AgentClassRegistry(
-        {RESOURCE_CLASS: HostedResourceAgent, CONTROLLER_CLASS: HostedModuleController}
+        {RESOURCE_CLASS: HostedResourceAgent, CONTROLLER_CLASS: HostedControlAgent}
     )
 
 

@@ -1,6 +1,6 @@
 """A module's agents as a distribution agent builds them: from JSON parameters only.
 
-`ResourceAgent` and `ModuleController` (`modbot.mechatronic`) take live objects — a
+`ResourceAgent` and `ControlAgent` (`modbot.mechatronic`) take live objects — a
 `Driver`, a `ModuleReport`, a `LoopRunner` — and derive their own names from the module id.
 A serialized agent description carries only JSON, and the distribution agent passes the
 agent's name first. These two subclasses are the adapters a module's computer allows in its
@@ -30,7 +30,7 @@ from modbot.drivers.hardware_file import driver_from_file
 from modbot.drivers.lifecycle import HardwareDriver
 from modbot.drivers.remote import RemoteDriver
 from modbot.mechatronic import names
-from modbot.mechatronic.controller import ModuleController
+from modbot.mechatronic.control_agent import ControlAgent
 from modbot.mechatronic.periodic import LoopStatistics
 from modbot.mechatronic.resource import ResourceAgent
 from modbot.mechatronic.runners import OnError, RealtimeRunner, Tick
@@ -227,7 +227,7 @@ class SampleDrivenRunner:
         )
 
 
-class HostedModuleController(ModuleController):
+class HostedControlAgent(ControlAgent):
     """The module controller with its loop in a real-time thread (`PlatformRealtimeRunner`),
     or, in a lock-step world, on the world's samples (`SampleDrivenRunner`)."""
 

@@ -1,6 +1,6 @@
 """`modbot module --id M`: one module's computer on the platform network.
 
-As the seed starts a module (R-MAS-4), only the distribution agent is started directly.
+As the thesis starts a module (R-MAS-4), only the distribution agent is started directly.
 Then the module's generator of serialized agents runs: it asks the world what this module
 senses (its port report and catalogue type — on hardware, the pins and the type plate),
 writes the descriptions of its resource agent and its module controller
@@ -24,7 +24,7 @@ from modbot.agents import Agent, Platform, ProtocolError, RequestTimeout
 from modbot.agents.clock import run_realtime
 from modbot.agents.distribution import DistributionAgent
 from modbot.mechatronic import names
-from modbot.mechatronic.controller import ModuleController
+from modbot.mechatronic.control_agent import ControlAgent
 from modbot.runtime.descriptions import (
     ModuleAgentOptions,
     module_agent_descriptions,
@@ -97,11 +97,11 @@ class ModuleHost:
     online_at: float
 
     @property
-    def controller(self) -> ModuleController:
+    def controller(self) -> ControlAgent:
         found = self.platform.agent(
             names.control_agent_name(self.options.module_id, self.options.robot)
         )
-        assert isinstance(found, ModuleController)
+        assert isinstance(found, ControlAgent)
         return found
 
 

@@ -8,7 +8,7 @@ same event loop. See the README section "ui".
 from modbot.ui.agent import DashboardAgent
 from modbot.ui.app import Dashboard, create_app
 from modbot.ui.hub import Client, Hub
-from modbot.ui.model import RobotRecogniser
+from modbot.ui.recogniser import RobotRecogniser
 from modbot.ui.server import DEFAULT_HOST, DEFAULT_PORT, DashboardServer, ServeError
 from modbot.ui.task import TaskCheck, TaskError, check_task
 

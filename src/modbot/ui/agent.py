@@ -1,6 +1,6 @@
 """The dashboard agent: the web page's member of the platform.
 
-It is an ordinary agent (the seed's user interface runs on the PC next to the leader and
+It is an ordinary agent (the thesis's user interface runs on the PC next to the leader and
 the yellow pages, Fig. 5.12): it follows the yellow pages' membership notices (which agents
 exist, their skills, areas and hosts, and which were lost), the robot's status topic and
 the modules' telemetry topics, and it asks the leader and the modules' controllers to act
@@ -22,7 +22,7 @@ from modbot.mechatronic import names
 from modbot.model import Robot
 from modbot.model.summary import describe
 from modbot.ui.hub import Hub
-from modbot.ui.model import RobotRecogniser
+from modbot.ui.recogniser import RobotRecogniser
 from modbot.ui.sniffer import MessageLog
 from modbot.ui.state import DashboardState
 

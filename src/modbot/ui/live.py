@@ -1,6 +1,6 @@
 """The case study in real time with the dashboard (`modbot demo --ui`).
 
-The seed's Cartesian robot runs here as a simulated cell on the wall clock (each module's
+The thesis's Cartesian robot runs here as a simulated cell on the wall clock (each module's
 1 kHz loop in its own thread, the world in another, `modbot.mechatronic.launch`), every
 module's agents on a platform of their own as on their own computers, and the dashboard on
 the platform of the yellow pages and the leader, as on the PC (Fig. 5.12). Only a simulated
@@ -31,7 +31,7 @@ from modbot.mechatronic.cell import SimulatedCell
 from modbot.mechatronic.launch import CellHandle, start_cell
 from modbot.model import load_assembly
 from modbot.model.examples import example_path
-from modbot.ui.model import RobotRecogniser
+from modbot.ui.recogniser import RobotRecogniser
 from modbot.ui.server import DEFAULT_HOST, DEFAULT_PORT, DashboardServer
 
 _READY_TIMEOUT_S = 20.0

@@ -23,7 +23,7 @@ from modbot.mechatronic import names
 from modbot.ui.agent import DashboardAgent
 from modbot.ui.app import Bench, Dashboard, create_app
 from modbot.ui.hub import Hub
-from modbot.ui.model import RobotRecogniser
+from modbot.ui.recogniser import RobotRecogniser
 from modbot.ui.security import AccessPolicy, new_token
 
 logger = logging.getLogger(__name__)

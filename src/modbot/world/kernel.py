@@ -4,7 +4,7 @@ All `@njit` code of the world's pneumatics lives in this one module on purpose: 
 on-disk cache is invalidated per source file, so a compiled function that calls compiled
 functions from another file could keep running their stale machine code after an edit.
 
-The chain the seed describes (§2.1.4): valve voltage → spool position → mass flow through
+The chain the thesis describes (§2.1.4): valve voltage → spool position → mass flow through
 each valve edge → chamber pressures → piston force A·(pa − pb). Each piece is a small
 `@njit` function so that the joint loop (`advance`) can call it 10 000 times per simulated
 second without leaving compiled code. Pressures here are

@@ -1,6 +1,6 @@
 """Computed torque (Slotine–Li, as adapted to pneumatic arms by Bobrow & McDonell and Sarmanho).
 
-Outer loop, per joint (seed eq. 4.12): τd = H·q̈r + C·q̇r + g − KD·s + F̂(q̇r), with
+Outer loop, per joint (thesis eq. 4.12): τd = H·q̈r + C·q̇r + g − KD·s + F̂(q̇r), with
 q̇r = q̇d − λ·q̃, s = q̇ − q̇r, q̃ = q − qd. The planner sends [H·q̈d + C·q̇d + g] along the
 desired motion (`force_ff`) and H_ii (`inertia`), so the module adds only its own correction
 H_ii·(q̈r − q̈d); for the Cartesian robot H is constant and diagonal and C = 0, so this split is

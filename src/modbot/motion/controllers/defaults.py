@@ -1,10 +1,10 @@
 """Default gains for each law, derived from the joint's own model, and a controller factory.
 
-The computed-torque gains start from the seed's Table 5.2 (taken from Sarmanho 2014); the
+The computed-torque gains start from the thesis's Table 5.2 (taken from Sarmanho 2014); the
 others are designed here from the third-order model of the joint, so they follow the
 module's actuator and load instead of being numbers tuned for one machine.
 
-How Table 5.2 is read. The seed gives KD = 80, λ = 20, 20, 30, Ka = 20, 40, 60 without units.
+How Table 5.2 is read. The thesis gives KD = 80, λ = 20, 20, 30, Ka = 20, 40, 60 without units.
 λ (1/s) and Ka (1/s) are rates whatever the machine. KD multiplies s (m/s) to give a force,
 and the error dynamics on s are H·ṡ = −KD·s: taken as 80 N·s/m, s would decay at
 80/8.5 ≈ 9 1/s on our z joint (8.5 kg moving) — slower than λ, the opposite of the design
@@ -15,7 +15,7 @@ faster still than that outer loop (time-scale separation of a cascade): Ka = 3 �
 rather than 20–60 1/s (the valve's 1.6 ms spool lag allows it). `table_5_2_literal` keeps the
 unscaled numbers so the difference can be measured.
 
-Two additions the seed does not have, both needed to meet 0.1 mm against a model mismatch:
+Two additions the thesis does not have, both needed to meet 0.1 mm against a model mismatch:
 Slotine–Li adaptation of a constant force and of the friction level (Γ = 50 1/s × KD, an
 integral time of 20 ms), and a friction-compensation smoothing ε chosen so that its
 stiffness near rest, F_c·λ/ε, keeps the joint's "friction mode" at 200 rad/s — below the force
@@ -44,7 +44,7 @@ from modbot.motion.gains import (
 )
 from modbot.motion.pneumatics import PneumaticJointModel
 
-# Table 5.2 (seed §5.2.2): KD, λ, Ka for joints 1, 2, 3.
+# Table 5.2 (thesis §5.2.2): KD, λ, Ka for joints 1, 2, 3.
 TABLE_5_2: dict[str, tuple[float, float, float]] = {
     "kd": (80.0, 80.0, 80.0),
     "lam": (20.0, 20.0, 30.0),
@@ -66,7 +66,7 @@ _CONTROLLERS: dict[str, type[JointController]] = {
 
 
 def table_5_2_literal(joint: int) -> ComputedTorqueGains:
-    """Table 5.2 as printed (KD taken as N·s/m), no adaptation: the seed's gains unscaled."""
+    """Table 5.2 as printed (KD taken as N·s/m), no adaptation: the thesis's gains unscaled."""
     column = min(joint, len(TABLE_5_2["kd"]) - 1)
     return ComputedTorqueGains(
         kd=TABLE_5_2["kd"][column], lam=TABLE_5_2["lam"][column], ka=TABLE_5_2["ka"][column]

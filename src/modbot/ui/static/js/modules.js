@@ -1,4 +1,4 @@
-// Modules and agents: the module strip (state colour-coded as in the seed's Fig. 5.13–5.14)
+// Modules and agents: the module strip (state colour-coded as in the thesis's Fig. 5.13–5.14)
 // and the Agents page (every agent, its skills, host and areas; the yellow-pages areas).
 import { api, el, fmt, toast } from "./util.js";
 

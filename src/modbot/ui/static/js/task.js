@@ -3,7 +3,7 @@
 // flagged inline with the reason, and Run sends nothing while any row is flagged.
 import { api, el, fmt, mm, toast } from "./util.js";
 
-// The seed's case study, Table 5.1 (m) with its knot times (s); P4 is outside the strokes.
+// The thesis's case study, Table 5.1 (m) with its knot times (s); P4 is outside the strokes.
 const TABLE_5_1 = [
   [0.12, 0.1, 0.0, 0.0],
   [0.0942, 0.098, 0.0567, 2.5795],

@@ -1,6 +1,6 @@
 """The module's cognitive agent: its 1 kHz control loop and the skills that steer it.
 
-Behaviours of the seed (§5.3, R-CTL-2), all from the one loop:
+Behaviours of the thesis (§5.3, R-CTL-2), all from the one loop:
 
 * initiative — at start the module drives itself to its zero position, unasked, along a
   smooth point-to-point move it plans itself;
@@ -68,7 +68,7 @@ _RESET_WAIT_PERIODS = 200
 
 
 def default_zero(module_type: ModuleType) -> float:
-    """The module's "zero", the point agreed for initialisation (seed §5.3).
+    """The module's "zero", the point agreed for initialisation (thesis §5.3).
 
     q = 0 when it lies clear of both cushioning zones; otherwise (a linear module whose zero
     is its lower stop) the end of the cushioning zone next to it, where the joint is still
@@ -130,7 +130,7 @@ def travel_excursion(trajectory: JointTrajectory) -> tuple[float, float]:
     return low, high
 
 
-class ModuleController(Agent):
+class ControlAgent(Agent):
     """The cognitive agent of module ``module_id`` (same platform as its resource agent).
 
     ``controller`` is the law it starts with ('pid', 'pva', 'smc', 'ct'); ``zero_position``
@@ -250,7 +250,7 @@ class ModuleController(Agent):
     # -- helpers ----------------------------------------------------------------------------
     def loop_time(self) -> float:
         """Now, on the clock the loop's trajectories are timed on: the platform clock here;
-        a module of a lock-step world uses the world's time (`HostedModuleController`)."""
+        a module of a lock-step world uses the world's time (`HostedControlAgent`)."""
         return self.clock.now()
 
     def _make_controller(
