@@ -4,8 +4,8 @@ The same `modbot leader`, `modbot world ... --clock lockstep` and `modbot module
 as in `test_distributed_robot.py`, and the same `modbot follow`: the trajectory phase of
 the case study must equal its in-process replay (`modbot.runtime.replay`) to 1e-9 m per
 joint — on the machine as it is, and while two busy-loop processes (`BusyLoad`, each
-bounded in time) load it on purpose. Tracking is asserted here, not in real time, because here it does not
-depend on the load.
+bounded in time) load it on purpose. Tracking is asserted here, not in real time, because
+here it does not depend on the load.
 """
 
 from __future__ import annotations
