@@ -19,7 +19,7 @@ from ruamel.yaml import YAML
 from mechatronic.support import cell_of, run_robot
 from modbot.mechatronic.recorder import TelemetryRecorder, load_telemetry
 from modbot.mechatronic.tasks import request_task
-from modbot.motion.pneumatics import ATMOSPHERE_PA
+from modbot.model.air import ATMOSPHERE
 from modbot.ros.errors import RecordingError
 from modbot.ros.recording import open_recording, recording_format
 
@@ -83,7 +83,7 @@ def _check_messages(by_topic: dict[str, list[tuple[int, object]]], recorded: dic
         valve = by_topic[f"/modbot/{module_id}/valve"]
         assert len(pa) == len(valve) == len(mine)
         for sample, (_, p), (v_ns, v) in zip(mine, pa, valve, strict=True):
-            assert p.fluid_pressure == pytest.approx(sample.pressure_a + ATMOSPHERE_PA)
+            assert p.fluid_pressure == pytest.approx(sample.pressure_a + ATMOSPHERE)
             assert v.data == sample.valve_v and v_ns == round(sample.t * 1e9)
     (_, description), = by_topic["/robot_description"]
     assert description.data == robot.to_urdf()
