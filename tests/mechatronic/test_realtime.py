@@ -48,8 +48,12 @@ def test_a_short_hold_in_wall_clock_time_reports_its_loop_statistics() -> None:
             f"SCHED_FIFO {loop['realtime']}"
         )
         assert loop["running"] and loop["error"] is None
-        # Every period of the hold is either a tick or a counted missed deadline.
-        assert ticks + missed == pytest.approx(window / 1e-3, rel=0.05, abs=5)
+        # Every period of the hold is either a tick or a counted missed deadline, and no
+        # period is ticked twice. (A stall that straddles one of the two status answers is
+        # counted as missed on both sides of it, so only the lower bound holds for the sum.)
+        periods = window / 1e-3
+        assert ticks + missed >= 0.95 * periods - 5
+        assert ticks <= 1.05 * periods + 5
         assert ticks > 0.5 * window / 1e-3 and window >= HOLD_S
         # On a loaded machine a loop starved beyond its deadline budget stops itself, valve
         # centred, naming the periods it missed; otherwise it holds zero.

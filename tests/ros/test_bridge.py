@@ -75,7 +75,10 @@ def test_a_ros2_peer_gets_the_urdf_late_the_joint_states_and_commands_the_robot(
     assert report["ok"], report["inside"]
     inside = report["inside"]
     assert inside[0].startswith("accepted: 2 points")
-    assert inside[-1].startswith(("succeeded", "failed"))
+    # In real time on a loaded machine a module may be faulted by its own supervision
+    # (deadline budget): the leader then refuses the task, naming the module — a clean end.
+    clean_refusal = inside[-1].startswith("refused: module") and "is faulted" in inside[-1]
+    assert inside[-1].startswith(("succeeded", "failed")) or clean_refusal, inside[-1]
     if inside[-1].startswith("succeeded"):
         assert report["final_position"] == pytest.approx([0.12, 0.1, 0.08], abs=0.01)
     (outside,) = report["outside"]

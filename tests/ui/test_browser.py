@@ -55,6 +55,19 @@ def api(url: str, path: str) -> Any:
         return json.load(response)
 
 
+def post(url: str, path: str) -> Any:
+    """POST an empty JSON body to ``path`` with the printed ``url``'s token."""
+    base, _, token = url.partition("?token=")
+    request = urllib.request.Request(
+        base.rstrip("/") + path,
+        data=b"{}",
+        method="POST",
+        headers={"X-Modbot-Token": token, "Content-Type": "application/json"},
+    )
+    with urllib.request.urlopen(request, timeout=30) as response:
+        return json.load(response)
+
+
 def type_table(page: Page, points: Any, times: Any) -> None:
     """Type key points into the table the way a user does, row by row."""
     page.click("#clear-points")
@@ -105,15 +118,18 @@ def run_case_study(page: Page) -> str:
     return failed.inner_text() if failed.count() else "succeeded"
 
 
-def test_the_case_study_runs_the_plots_move_and_the_summary_shows(page: Page) -> None:
+def test_the_case_study_runs_the_plots_move_and_the_summary_shows(page: Page, url: str) -> None:
     type_table(page, TABLE_5_1_POINTS[:4], TABLE_5_1_TIMES[:4])
     expect(page.locator("#points-table tr.point.ok")).to_have_count(4, timeout=5_000)
+    post(url, "/api/task/reset")  # a starved start-up may have tripped a deadline budget
     outcome = run_case_study(page)
     if outcome != "succeeded":
-        # A module silent for longer than the leader tolerates counts as lost: on a machine
-        # starved of CPU that can happen once. Say so, and try once more.
-        print(f"\nfirst run did not succeed ({outcome}); running it again")
+        # On a machine starved of CPU a module's supervision may fault the run (deadline
+        # budget) or the leader count a silent module lost. Say so, reset as a user would,
+        # and try once more.
+        print(f"\nfirst run did not succeed ({outcome}); resetting and running it again")
         expect(page.get_by_test_id("robot-state")).to_have_text("ready", timeout=15_000)
+        post(url, "/api/task/reset")
         outcome = run_case_study(page)
     assert outcome == "succeeded"
     summary = page.get_by_test_id("summary-table")
