@@ -191,7 +191,7 @@ async def test_the_case_study_over_modbus_tcp_completes_safely_and_close_to_the_
         assert "faulted" in report["reason"] and "module '" in report["reason"], report
     state = await observer.request(world_agent_name(ROBOT), "state", {}, timeout=5)
     assert isinstance(state, dict)
-    for over_modbus, in_process in zip(report["joints"], anchor, strict=True):
+    for over_modbus, in_process in zip(report["joints"], anchor, strict=completed):
         print(
             f"{over_modbus['module_id']}: over {LINK} RMS {over_modbus['rms_error_m'] * 1e3:.2f} "
             f"mm, final {over_modbus['final_error_m'] * 1e3:.2f} mm; in-process RMS "
