@@ -4,7 +4,7 @@ An industrial servo drive does not trust its control loop blindly: it watches th
 error, its own timing, the approach to the ends of travel and the sanity of its position
 sensor, and when one of them goes wrong it stops in a defined way, latches the fault and
 waits for an explicit reset. A modbot module does the same, on its own computer, without
-waiting for the leader (ARCHITECTURE.md §7). The same code runs in lock-step simulated time
+waiting for the leader (docs/architecture.md). The same code runs in lock-step simulated time
 and in a real-time thread, because `ModuleLoop.tick` steps it.
 
 States: ``ok`` → ``faulted`` (latched) → ``ok`` only through `Supervisor.reset`.
